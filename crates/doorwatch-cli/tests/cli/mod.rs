@@ -1,0 +1,3 @@
+//! CLI tests, one file per subcommand family.
+
+mod help;

@@ -1,0 +1,188 @@
+use super::{Answer, DatasetError, DatasetInfo, Direction, Operation, Stroke, Truth};
+use std::fs::{self, File};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// The exact header of `manifest.csv`.
+pub const MANIFEST_HEADER: &str = "operation_id,door_id,direction,profile_s,label,file";
+/// The exact header of a stroke CSV.
+pub const STROKE_HEADER: &str = "time_s,current_a,voltage_v,angle_rad";
+/// The exact header of `truth.csv`.
+pub const TRUTH_HEADER: &str = "operation_id,direction,J,alpha,beta,Ke";
+/// The exact header of `answers.csv`.
+pub const ANSWERS_HEADER: &str = "operation_id,label,severity";
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io { path: path.to_path_buf(), source }
+}
+
+/// Writes one stroke as CSV (header [`STROKE_HEADER`]); floats in shortest round-trip
+/// form, so that reading gives back the same bits.
+pub fn write_stroke_csv<W: Write>(mut w: W, s: &Stroke) -> std::io::Result<()> {
+    w.write_all(STROKE_HEADER.as_bytes())?;
+    w.write_all(b"\n")?;
+    let mut b = ryu::Buffer::new();
+    let mut line = Vec::with_capacity(96);
+    for k in 0..s.len() {
+        line.clear();
+        for (c, v) in [s.time_s[k], s.current_a[k], s.voltage_v[k], s.angle_rad[k]]
+            .into_iter()
+            .enumerate()
+        {
+            if c > 0 {
+                line.push(b',');
+            }
+            line.extend_from_slice(b.format(v).as_bytes());
+        }
+        line.push(b'\n');
+        w.write_all(&line)?;
+    }
+    Ok(())
+}
+
+/// A file name safe on every file system for an operation id.
+fn file_stem(operation_id: &str) -> String {
+    operation_id
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
+        .collect()
+}
+
+/// Writes a dataset folder operation by operation (bounded memory).
+///
+/// Stroke files go to `strokes/<operation_id>_<direction>.csv`. `truth.csv` and
+/// `answers.csv` are written only if some operation comes with truth or an answer.
+/// Call [`DatasetWriter::finish`] to flush; a writer dropped without it may leave
+/// buffered rows unwritten.
+pub struct DatasetWriter {
+    dir: PathBuf,
+    manifest: BufWriter<File>,
+    truth: Option<BufWriter<File>>,
+    answers: Option<BufWriter<File>>,
+    operations: usize,
+}
+
+impl DatasetWriter {
+    /// Creates `dir` (and `dir/strokes`) and an empty manifest. Fails if `dir` already
+    /// holds a `manifest.csv`, so that a dataset is never silently mixed with another.
+    pub fn create(dir: impl AsRef<Path>) -> Result<Self, DatasetError> {
+        let dir = dir.as_ref().to_path_buf();
+        let strokes = dir.join("strokes");
+        fs::create_dir_all(&strokes).map_err(io_err(&strokes))?;
+        let mpath = dir.join("manifest.csv");
+        if mpath.exists() {
+            return Err(DatasetError::Invalid {
+                context: mpath.display().to_string(),
+                message: "already exists; choose an empty folder".into(),
+            });
+        }
+        let mut manifest = BufWriter::new(File::create(&mpath).map_err(io_err(&mpath))?);
+        writeln!(manifest, "{MANIFEST_HEADER}").map_err(io_err(&mpath))?;
+        Ok(Self { dir, manifest, truth: None, answers: None, operations: 0 })
+    }
+
+    /// The folder written to.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Number of operations written so far.
+    pub fn operations(&self) -> usize {
+        self.operations
+    }
+
+    /// Writes `dataset.toml`.
+    pub fn write_info(&mut self, info: &DatasetInfo) -> Result<(), DatasetError> {
+        let path = self.dir.join("dataset.toml");
+        let text = toml::to_string(info).map_err(|e| DatasetError::Invalid {
+            context: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        fs::write(&path, text).map_err(io_err(&path))
+    }
+
+    /// Writes one operation's two stroke files and manifest rows, and optionally its
+    /// truth rows (one per direction) and answer.
+    pub fn write_operation(
+        &mut self,
+        op: &Operation,
+        truth: Option<&[Truth]>,
+        answer: Option<&Answer>,
+    ) -> Result<(), DatasetError> {
+        for field in [&op.operation_id, &op.door_id] {
+            if field.contains([',', '"', '\n', '\r']) {
+                return Err(DatasetError::Invalid {
+                    context: format!("operation {}", op.operation_id),
+                    message: format!("`{field}` holds a comma, quote or line break"),
+                });
+            }
+        }
+        let stem = file_stem(&op.operation_id);
+        let label = op.label.as_deref().unwrap_or("");
+        let mpath = self.dir.join("manifest.csv");
+        for d in Direction::BOTH {
+            let rel = format!("strokes/{stem}_{d}.csv");
+            let path = self.dir.join(&rel);
+            let mut w = BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io_err(&path))?);
+            write_stroke_csv(&mut w, op.strokes.get(d)).map_err(io_err(&path))?;
+            w.flush().map_err(io_err(&path))?;
+            writeln!(
+                self.manifest,
+                "{},{},{},{},{},{}",
+                op.operation_id,
+                op.door_id,
+                d,
+                ryu::Buffer::new().format(op.profile_s),
+                label,
+                rel
+            )
+            .map_err(io_err(&mpath))?;
+        }
+        if let Some(rows) = truth {
+            let path = self.dir.join("truth.csv");
+            if self.truth.is_none() {
+                let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
+                writeln!(w, "{TRUTH_HEADER}").map_err(io_err(&path))?;
+                self.truth = Some(w);
+            }
+            if let Some(w) = self.truth.as_mut() {
+                let mut b = ryu::Buffer::new();
+                for t in rows {
+                    let mut line = format!("{},{}", t.operation_id, t.direction);
+                    for v in [t.j, t.alpha, t.beta, t.ke] {
+                        line.push(',');
+                        line.push_str(b.format(v));
+                    }
+                    writeln!(w, "{line}").map_err(io_err(&path))?;
+                }
+            }
+        }
+        if let Some(a) = answer {
+            let path = self.dir.join("answers.csv");
+            if self.answers.is_none() {
+                let mut w = BufWriter::new(File::create(&path).map_err(io_err(&path))?);
+                writeln!(w, "{ANSWERS_HEADER}").map_err(io_err(&path))?;
+                self.answers = Some(w);
+            }
+            if let Some(w) = self.answers.as_mut() {
+                writeln!(w, "{},{},{}", a.operation_id, a.label, ryu::Buffer::new().format(a.severity))
+                    .map_err(io_err(&path))?;
+            }
+        }
+        self.operations += 1;
+        Ok(())
+    }
+
+    /// Flushes every file.
+    pub fn finish(mut self) -> Result<(), DatasetError> {
+        let m = self.dir.join("manifest.csv");
+        self.manifest.flush().map_err(io_err(&m))?;
+        if let Some(w) = self.truth.as_mut() {
+            w.flush().map_err(io_err(&self.dir.join("truth.csv")))?;
+        }
+        if let Some(w) = self.answers.as_mut() {
+            w.flush().map_err(io_err(&self.dir.join("answers.csv")))?;
+        }
+        Ok(())
+    }
+}

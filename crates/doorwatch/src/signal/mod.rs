@@ -1,0 +1,1 @@
+//! Shared numerical kernels: the linear integral filter, cubic splines.
