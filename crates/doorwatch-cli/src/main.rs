@@ -50,8 +50,10 @@ enum Command {
     Diagnose(cmd::diagnose::Args),
     /// Evaluate a model on a dataset with known answers (the paper's Tables 4 and 7).
     Evaluate(cmd::evaluate::Args),
+    #[cfg(feature = "server")]
     /// Run the door-health service: HTTP API, dashboard, SQLite history, MQTT ingestion.
     Serve(cmd::serve::Args),
+    #[cfg(feature = "server")]
     /// Send a dataset's operations to a running service (backfill, load generator).
     Replay(cmd::replay::Args),
 }
@@ -69,7 +71,9 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd::train::run(a),
         Command::Diagnose(a) => cmd::diagnose::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
+        #[cfg(feature = "server")]
         Command::Serve(a) => cmd::serve::run(a),
+        #[cfg(feature = "server")]
         Command::Replay(a) => cmd::replay::run(a),
     };
     match result {

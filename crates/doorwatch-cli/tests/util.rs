@@ -1,4 +1,5 @@
 //! The one helper every CLI test goes through.
+#![allow(dead_code)] // not every test module uses every helper
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -58,25 +59,41 @@ impl Run {
     /// Asserts success; returns self for chaining.
     #[track_caller]
     pub fn success(self) -> Self {
-        assert!(self.out.status.success(), "command failed:{}", self.report());
+        assert!(
+            self.out.status.success(),
+            "command failed:{}",
+            self.report()
+        );
         self
     }
     /// Asserts failure; returns self for chaining.
     #[track_caller]
     pub fn failure(self) -> Self {
-        assert!(!self.out.status.success(), "command unexpectedly succeeded:{}", self.report());
+        assert!(
+            !self.out.status.success(),
+            "command unexpectedly succeeded:{}",
+            self.report()
+        );
         self
     }
     /// Asserts that stdout contains `s`.
     #[track_caller]
     pub fn stdout_has(self, s: &str) -> Self {
-        assert!(self.stdout().contains(s), "stdout lacks {s:?}:{}", self.report());
+        assert!(
+            self.stdout().contains(s),
+            "stdout lacks {s:?}:{}",
+            self.report()
+        );
         self
     }
     /// Asserts that stderr contains `s`.
     #[track_caller]
     pub fn stderr_has(self, s: &str) -> Self {
-        assert!(self.stderr().contains(s), "stderr lacks {s:?}:{}", self.report());
+        assert!(
+            self.stderr().contains(s),
+            "stderr lacks {s:?}:{}",
+            self.report()
+        );
         self
     }
     /// Asserts an arbitrary condition, printing the run on failure.

@@ -7,8 +7,10 @@ pub mod estimate;
 pub mod evaluate;
 pub mod features;
 pub mod pca;
+#[cfg(feature = "server")]
 pub mod replay;
 pub mod roughset;
+#[cfg(feature = "server")]
 pub mod serve;
 pub mod simulate;
 pub mod train;

@@ -14,5 +14,7 @@ fn help_lists_every_subcommand() {
 
 #[test]
 fn unknown_subcommand_fails_with_a_message() {
-    doorwatch(["no-such-command"]).failure().stderr_has("unrecognized subcommand");
+    doorwatch(["no-such-command"])
+        .failure()
+        .stderr_has("unrecognized subcommand");
 }

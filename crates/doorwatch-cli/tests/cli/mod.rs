@@ -1,3 +1,12 @@
-//! CLI tests, one file per subcommand family.
+//! CLI tests, one file per subcommand family (each file owned by the family's author).
 
+mod dataset;
+mod estimate;
+mod features;
 mod help;
+mod pca;
+mod pipeline;
+mod roughset;
+#[cfg(feature = "server")]
+mod serve;
+mod simulate;

@@ -115,7 +115,10 @@ impl Stroke {
             ("angle_rad", &self.angle_rad),
         ] {
             if let Some(k) = col.iter().position(|v| !v.is_finite()) {
-                return Err(format!("sample {k}: `{name}` is {}, expected a finite number", col[k]));
+                return Err(format!(
+                    "sample {k}: `{name}` is {}, expected a finite number",
+                    col[k]
+                ));
             }
         }
         if let Some(k) = self.time_s.windows(2).position(|w| w[1] <= w[0]) {
@@ -183,7 +186,10 @@ impl Operation {
             return Err("`door_id` is empty".into());
         }
         if !(self.profile_s.is_finite() && self.profile_s > 0.0) {
-            return Err(format!("`profile_s` is {}, expected a positive number", self.profile_s));
+            return Err(format!(
+                "`profile_s` is {}, expected a positive number",
+                self.profile_s
+            ));
         }
         for d in Direction::BOTH {
             self.strokes

@@ -13,7 +13,10 @@ pub const TRUTH_HEADER: &str = "operation_id,direction,J,alpha,beta,Ke";
 pub const ANSWERS_HEADER: &str = "operation_id,label,severity";
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
-    move |source| DatasetError::Io { path: path.to_path_buf(), source }
+    move |source| DatasetError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Writes one stroke as CSV (header [`STROKE_HEADER`]); floats in shortest round-trip
@@ -44,7 +47,13 @@ pub fn write_stroke_csv<W: Write>(mut w: W, s: &Stroke) -> std::io::Result<()> {
 fn file_stem(operation_id: &str) -> String {
     operation_id
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -78,7 +87,13 @@ impl DatasetWriter {
         }
         let mut manifest = BufWriter::new(File::create(&mpath).map_err(io_err(&mpath))?);
         writeln!(manifest, "{MANIFEST_HEADER}").map_err(io_err(&mpath))?;
-        Ok(Self { dir, manifest, truth: None, answers: None, operations: 0 })
+        Ok(Self {
+            dir,
+            manifest,
+            truth: None,
+            answers: None,
+            operations: 0,
+        })
     }
 
     /// The folder written to.
@@ -123,7 +138,8 @@ impl DatasetWriter {
         for d in Direction::BOTH {
             let rel = format!("strokes/{stem}_{d}.csv");
             let path = self.dir.join(&rel);
-            let mut w = BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io_err(&path))?);
+            let mut w =
+                BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io_err(&path))?);
             write_stroke_csv(&mut w, op.strokes.get(d)).map_err(io_err(&path))?;
             w.flush().map_err(io_err(&path))?;
             writeln!(
@@ -165,8 +181,14 @@ impl DatasetWriter {
                 self.answers = Some(w);
             }
             if let Some(w) = self.answers.as_mut() {
-                writeln!(w, "{},{},{}", a.operation_id, a.label, ryu::Buffer::new().format(a.severity))
-                    .map_err(io_err(&path))?;
+                writeln!(
+                    w,
+                    "{},{},{}",
+                    a.operation_id,
+                    a.label,
+                    ryu::Buffer::new().format(a.severity)
+                )
+                .map_err(io_err(&path))?;
             }
         }
         self.operations += 1;

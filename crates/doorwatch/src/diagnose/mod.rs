@@ -1,4 +1,12 @@
-//! The diagnosis pipeline: estimation → PCA detection → rough-set identification.
+//! The diagnosis pipeline: estimation → PCA detection → rough-set identification
+//! (paper section 4.B).
+//!
+//! (The trained model is being built; the result types below are the contract the
+//! CLI and the service code against.)
+
+mod result;
+
+pub use result::*;
 
 /// Errors of the diagnosis pipeline.
 #[derive(Debug, thiserror::Error)]

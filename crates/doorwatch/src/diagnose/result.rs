@@ -1,0 +1,121 @@
+use crate::dataset::Operation;
+use serde::{Deserialize, Serialize};
+
+/// Health verdict of one operation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Verdict {
+    /// No fault detected.
+    Healthy,
+    /// A fault is detected (its class may still be `unknown`).
+    Fault,
+    /// The operation could not be assessed (see `reason`), e.g. a stroke that could not
+    /// be estimated. Never silently dropped.
+    Undetermined,
+}
+
+impl Verdict {
+    /// `"healthy"`, `"fault"` or `"undetermined"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Verdict::Healthy => "healthy",
+            Verdict::Fault => "fault",
+            Verdict::Undetermined => "undetermined",
+        }
+    }
+}
+
+/// Estimated mechanical parameters of one stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StrokeParams {
+    /// Inertia, kg m² (per unit torque constant if Kt is unknown).
+    #[serde(rename = "J")]
+    pub j: f64,
+    /// Viscous friction, N m s/rad.
+    pub alpha: f64,
+    /// Coulomb friction, N m.
+    pub beta: f64,
+}
+
+/// The six parameters of an operation, closing and opening (the paper's Table 2 order
+/// is `J_c, α_c, β_c, J_o, α_o, β_o`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OperationParams {
+    /// Closing stroke.
+    pub close: StrokeParams,
+    /// Opening stroke.
+    pub open: StrokeParams,
+}
+
+impl OperationParams {
+    /// Names of the six variables in Table 2 order.
+    pub const NAMES: [&'static str; 6] = ["J_c", "alpha_c", "beta_c", "J_o", "alpha_o", "beta_o"];
+
+    /// The six values in Table 2 order.
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.close.j,
+            self.close.alpha,
+            self.close.beta,
+            self.open.j,
+            self.open.alpha,
+            self.open.beta,
+        ]
+    }
+}
+
+/// The statistical limits the statistics are compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// SPE (Q) limit.
+    pub spe: f64,
+    /// Hotelling T² limit.
+    pub t2: f64,
+    /// Combined-index φ limit.
+    pub phi: f64,
+}
+
+/// The diagnosis of one operation: what `doorwatch diagnose` prints a row of and what the
+/// service answers and stores.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Diagnosis {
+    /// The operation.
+    pub operation_id: String,
+    /// The door.
+    pub door_id: String,
+    /// EDCU open/close time setting, s.
+    pub profile_s: f64,
+    /// Healthy, fault or undetermined.
+    pub verdict: Verdict,
+    /// `normal`, a trained fault class (`roller`, `nut`, …), or `unknown`.
+    pub class: String,
+    /// Why the verdict is `undetermined` (or other remarks), if any.
+    pub reason: Option<String>,
+    /// Estimated parameters, if both strokes could be estimated.
+    pub params: Option<OperationParams>,
+    /// Relative offsets from the healthy reference, Table 2 order.
+    pub offsets: Option<[f64; 6]>,
+    /// Squared prediction error.
+    pub spe: Option<f64>,
+    /// Hotelling T².
+    pub t2: Option<f64>,
+    /// Combined index φ.
+    pub phi: Option<f64>,
+    /// The limits in force.
+    pub limits: Limits,
+    /// The variable contributing most to the alarm statistic.
+    pub top_contributor: Option<String>,
+    /// Contributions per variable (name, value), Table 2 order.
+    pub contributions: Vec<(String, f64)>,
+    /// The identification rules that matched (readable text), if any.
+    pub rules: Vec<String>,
+    /// The identification method that produced `class`.
+    pub method: String,
+}
+
+/// Anything that turns an operation into a diagnosis (the trained model; fakes in tests).
+pub trait Diagnoser: Send + Sync {
+    /// Diagnoses one operation. Never panics on bad data: problems come back as
+    /// [`Verdict::Undetermined`] with a `reason`.
+    fn diagnose(&self, op: &Operation) -> Diagnosis;
+}
