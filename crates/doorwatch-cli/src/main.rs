@@ -35,6 +35,11 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Simulate door operations on the test rig and write a dataset folder.
     Simulate(cmd::simulate::Args),
+    /// Check a dataset folder or JSON Lines file and summarise it (operations, labels,
+    /// settings, sample periods, problems).
+    Inspect(cmd::inspect::Args),
+    /// Convert a dataset between the folder form and the JSON Lines form.
+    Convert(cmd::convert::Args),
     /// Estimate J, α, β for every stroke of a dataset (LIF + least squares).
     Estimate(cmd::estimate::Args),
     /// PCA monitoring for any numeric table: fit a model, score new rows.
@@ -64,6 +69,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Inspect(a) => cmd::inspect::run(a),
+        Command::Convert(a) => cmd::convert::run(a),
         Command::Estimate(a) => cmd::estimate::run(a),
         Command::Pca(c) => cmd::pca::run(c),
         Command::Features(a) => cmd::features::run(a),

@@ -1,11 +1,13 @@
 //! One module per subcommand.
 
 pub mod common;
+pub mod convert;
 pub mod demo;
 pub mod diagnose;
 pub mod estimate;
 pub mod evaluate;
 pub mod features;
+pub mod inspect;
 pub mod pca;
 #[cfg(feature = "server")]
 pub mod replay;

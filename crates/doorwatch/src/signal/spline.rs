@@ -1,0 +1,1 @@
+//! Natural cubic splines and their derivatives. (Being built.)

@@ -1,0 +1,7 @@
+//! Integration tests of the library, one module per family (each owned by its author).
+
+mod dataset;
+mod detect;
+mod estimate;
+mod identify;
+mod sim;
