@@ -1,2 +1,23 @@
 //! The doorwatch door-health service: SQLite history, HTTP API, live dashboard, MQTT
-//! ingestion. (Being built.)
+//! ingestion, and the `replay` client.
+//!
+//! Every operation that arrives (HTTP `POST /api/v1/operations` or an MQTT message) is
+//! parsed strictly ([`payload`]), diagnosed by an `Arc<dyn Diagnoser>` (the trained
+//! model), written to SQLite by a single group-commit writer ([`store`]) and only then
+//! acknowledged. See `docs/service.md` for the guarantees, the API and the schema.
+
+pub mod api;
+pub mod dashboard;
+pub mod fake;
+pub mod mqtt;
+pub mod payload;
+pub mod server;
+pub mod service;
+pub mod store;
+pub mod svg;
+pub mod time;
+
+pub use server::{Server, router};
+pub use service::{IngestError, Ingested, MqttConfig, ServerError, Service, ServiceConfig};
+pub use store::{Origin, Store, StoreError};
+pub mod replay;

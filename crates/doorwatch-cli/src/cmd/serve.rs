@@ -1,10 +1,192 @@
-//! `doorwatch serve`.
+//! `doorwatch serve`: the door-health service (HTTP API, dashboard, SQLite history,
+//! MQTT ingestion). See docs/service.md.
+
+use anyhow::Context;
+use doorwatch::diagnose::Diagnoser;
+use doorwatch_server::fake::FakeDiagnoser;
+use doorwatch_server::{MqttConfig, Server, ServiceConfig};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+const SERVE_HELP: &str = "\
+Every operation that arrives (HTTP `POST /api/v1/operations`, or an MQTT message) is
+checked, diagnosed with the model, written to the SQLite history in one transaction
+and acknowledged only after that transaction is on disk (WAL, synchronous=FULL).
+Concurrent arrivals share one commit (group commit). A repeated operation id of a
+door is answered with the stored diagnosis and not stored twice.
+
+Examples:
+
+  doorwatch serve --model model/MODEL.json
+
+  doorwatch serve --model MODEL.json --db /var/lib/doorwatch/history.sqlite
+      --listen 0.0.0.0:8080 --mqtt mqtt://broker:1883 --mqtt-share doorwatch --keep-samples
+
+Then open http://127.0.0.1:8080/ (dashboard) or /api/v1/openapi.json (API).";
 
 /// Arguments of `doorwatch serve`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(after_long_help = SERVE_HELP)]
+pub struct Args {
+    /// The trained diagnosis model (`MODEL.json`, written by `doorwatch train`).
+    #[arg(
+        long,
+        value_name = "MODEL.json",
+        required_unless_present = "fake_diagnoser"
+    )]
+    pub model: Option<PathBuf>,
+    /// The SQLite history file; created (with its schema) if missing, migrated if old.
+    #[arg(long, value_name = "FILE", default_value = "doorwatch.sqlite")]
+    pub db: PathBuf,
+    /// HTTP address to listen on, IP:PORT (port 0 picks a free port; the address is
+    /// printed on the first line of stdout).
+    #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Also take operations from this MQTT broker, mqtt://HOST[:PORT] (default port
+    /// 1883; plain TCP). Messages are acknowledged (QoS 1) only after their commit.
+    #[arg(long, value_name = "URL")]
+    pub mqtt: Option<String>,
+    /// MQTT topic filter to subscribe to; the payload is the POST body.
+    #[arg(
+        long,
+        value_name = "FILTER",
+        default_value = "doorwatch/+/operations",
+        requires = "mqtt"
+    )]
+    pub mqtt_topic: String,
+    /// Join the MQTT v5 shared subscription `$share/GROUP/FILTER`: the broker splits the
+    /// stream between all `serve` instances of the group.
+    #[arg(long, value_name = "GROUP", requires = "mqtt")]
+    pub mqtt_share: Option<String>,
+    /// Fixed MQTT client id: makes the broker session persistent (messages published
+    /// while this service is down are delivered when it is back). Default: a fresh id.
+    #[arg(long, value_name = "ID", requires = "mqtt")]
+    pub mqtt_client_id: Option<String>,
+    /// Store each operation's raw samples too (about 190 kB per operation of two 3 s
+    /// strokes at 1 ms), for the current and speed traces of the dashboard and for
+    /// re-diagnosis. Default: results only.
+    #[arg(long)]
+    pub keep_samples: bool,
+    /// Largest accepted body or MQTT payload, bytes (suffixes k, M: 16M = 16 MiB).
+    #[arg(long, value_name = "BYTES", default_value = "16M", value_parser = parse_bytes)]
+    pub max_body: usize,
+    /// The most operations one database transaction (group commit) takes.
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    pub max_batch: usize,
+    /// Diagnose with the built-in deterministic fake instead of a model (tests and load
+    /// benchmarks only: fault when a stroke's mean |current| exceeds 2 A).
+    #[arg(long, hide = true, conflicts_with = "model")]
+    pub fake_diagnoser: bool,
+    /// Cost of the fake diagnoser: least-squares passes per stroke.
+    #[arg(long, hide = true, default_value_t = 1)]
+    pub fake_cost: usize,
+    /// The fake diagnoser's fault threshold on a stroke's mean |current|, A.
+    #[arg(long, hide = true, default_value_t = 2.0)]
+    pub fake_current_limit: f64,
+}
+
+fn parse_bytes(s: &str) -> Result<usize, String> {
+    let (num, mult) = match s.trim().char_indices().last() {
+        Some((k, 'k' | 'K')) => (&s[..k], 1usize << 10),
+        Some((k, 'm' | 'M')) => (&s[..k], 1 << 20),
+        Some((k, 'g' | 'G')) => (&s[..k], 1 << 30),
+        _ => (s, 1),
+    };
+    num.trim()
+        .parse::<usize>()
+        .ok()
+        .and_then(|n| n.checked_mul(mult))
+        .ok_or_else(|| format!("`{s}`: expected a number of bytes such as 16M, 512k or 1048576"))
+}
+
+// ---------------------------------------------------------------------------------------
+// MODEL LOADING — the single place where `--model` becomes a diagnoser. Wire the trained
+// model here: `Ok(Arc::new(doorwatch::diagnose::DoorModel::load(path)?))`.
+// ---------------------------------------------------------------------------------------
+fn load_model(path: &Path) -> anyhow::Result<Arc<dyn Diagnoser>> {
+    if !path.is_file() {
+        anyhow::bail!(
+            "{}: no such model file (make one with `doorwatch train`)",
+            path.display()
+        );
+    }
+    anyhow::bail!(
+        "{}: model format not available yet (the trained model is not wired into `serve`)",
+        path.display()
+    )
+}
 
 /// Runs `doorwatch serve`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`doorwatch serve` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let (diagnoser, model): (Arc<dyn Diagnoser>, String) = if args.fake_diagnoser {
+        (
+            Arc::new(FakeDiagnoser {
+                passes: args.fake_cost.max(1),
+                current_limit_a: args.fake_current_limit,
+            }),
+            format!(
+                "fake diagnoser (testing only: fault when mean |i| > {} A; cost {} passes)",
+                args.fake_current_limit,
+                args.fake_cost.max(1)
+            ),
+        )
+    } else {
+        let path = args.model.clone().context("--model is required")?;
+        (load_model(&path)?, path.display().to_string())
+    };
+    let config = ServiceConfig {
+        db: args.db.clone(),
+        listen: args.listen.clone(),
+        keep_samples: args.keep_samples,
+        max_body_bytes: args.max_body,
+        max_batch: args.max_batch,
+        mqtt: args.mqtt.as_ref().map(|url| MqttConfig {
+            url: url.clone(),
+            topic: args.mqtt_topic.clone(),
+            share_group: args.mqtt_share.clone(),
+            client_id: args.mqtt_client_id.clone(),
+        }),
+        model: model.clone(),
+    };
+    config.check()?;
+    let server = Server::start(config.clone(), diagnoser)?;
+    let url = server.url();
+    // The banner is best effort: a closed stdout (a supervisor that read the first
+    // line and went away) must not stop the service.
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "doorwatch serve: listening on {url}");
+    let _ = writeln!(out, "  dashboard  {url}/");
+    let _ = writeln!(
+        out,
+        "  API        {url}/api/v1  (description: {url}/api/v1/openapi.json)"
+    );
+    let _ = writeln!(
+        out,
+        "  database   {} (WAL, synchronous=FULL; raw samples {})",
+        config.db.display(),
+        if config.keep_samples {
+            "kept"
+        } else {
+            "not kept"
+        }
+    );
+    if let Some(m) = &config.mqtt {
+        let _ = writeln!(
+            out,
+            "  MQTT       {} subscribed to {} (QoS 1)",
+            m.url,
+            m.subscription()
+        );
+    }
+    let _ = writeln!(out, "  model      {model}");
+    let _ = writeln!(
+        out,
+        "Stop with Ctrl-C (in-flight operations are finished first)."
+    );
+    let _ = out.flush();
+    drop(out);
+    server.run_until_signal()?;
+    eprintln!("doorwatch serve: stopped");
+    Ok(())
 }

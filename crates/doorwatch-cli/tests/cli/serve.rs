@@ -1,1 +1,373 @@
-//! CLI tests: serve.
+//! CLI tests: `serve` and `replay` — help, clear errors, a replay with its report, and
+//! the kill -9 durability test (every acknowledged operation survives, complete).
+
+use crate::util::{TempDir, bin, doorwatch};
+use doorwatch::{Operation, Stroke, Strokes};
+use std::collections::BTreeSet;
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn stroke(n: usize, sign: f64, beta: f64) -> Stroke {
+    let mut s = Stroke::default();
+    for k in 0..n {
+        let t = 3.0 * k as f64 / (n - 1) as f64;
+        let x = t / 3.0;
+        let w = 2.0 * std::f64::consts::PI;
+        s.time_s.push(t);
+        s.angle_rad.push(sign * 8.0 * (x - (w * x).sin() / w));
+        s.current_a
+            .push(sign * (0.3 * 8.0 * (1.0 - (w * x).cos()) / 3.0 + beta + 0.001 * (k % 7) as f64));
+        s.voltage_v.push(24.0 * sign);
+    }
+    s
+}
+
+fn op(door: &str, id: &str, n: usize, beta: f64) -> Operation {
+    Operation {
+        operation_id: id.into(),
+        door_id: door.into(),
+        profile_s: 3.0,
+        label: None,
+        strokes: Strokes {
+            open: stroke(n, 1.0, beta),
+            close: stroke(n, -1.0, 0.8),
+        },
+    }
+}
+
+/// Writes a JSON Lines dataset of `count` operations over 12 doors of 3 trains.
+fn dataset(path: &Path, count: usize, n: usize) {
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create dataset"));
+    for k in 0..count {
+        let door = format!("T0{}-D{}", 1 + k % 3, 1 + k % 4);
+        let beta = if k % 10 == 9 { 2.5 } else { 0.8 };
+        serde_json::to_writer(&mut f, &op(&door, &format!("{k}"), n, beta)).expect("write");
+        f.write_all(b"\n").expect("write");
+    }
+}
+
+/// A `doorwatch serve` child process; its stderr goes to a file printed on failure.
+struct Serve {
+    child: Child,
+    url: String,
+    log: std::path::PathBuf,
+    _stdout: BufReader<std::process::ChildStdout>,
+}
+
+impl Serve {
+    fn start(db: &Path, log: &Path, extra: &[&str]) -> Serve {
+        let mut cmd = Command::new(bin());
+        cmd.args([
+            "serve",
+            "--fake-diagnoser",
+            "--listen",
+            "127.0.0.1:0",
+            "--db",
+        ])
+        .arg(db)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(std::fs::File::create(log).expect("log"));
+        let mut child = cmd.spawn().expect("spawn doorwatch serve");
+        let stdout = child.stdout.take().expect("stdout");
+        let mut first = String::new();
+        let mut stdout = BufReader::new(stdout);
+        stdout.read_line(&mut first).expect("read first line");
+        let url = first
+            .trim()
+            .strip_prefix("doorwatch serve: listening on ")
+            .unwrap_or_else(|| {
+                panic!(
+                    "unexpected first line {first:?}; stderr:\n{}",
+                    std::fs::read_to_string(log).unwrap_or_default()
+                )
+            })
+            .to_string();
+        Serve {
+            child,
+            url,
+            log: log.to_path_buf(),
+            _stdout: stdout,
+        }
+    }
+    fn stderr(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+}
+
+impl Drop for Serve {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn lines(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .filter(|l| !l.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn serve_help_teaches_the_options() {
+    let run = doorwatch(["serve", "--help"]).success();
+    for s in [
+        "--model",
+        "--db",
+        "--listen",
+        "--mqtt",
+        "--mqtt-share",
+        "--keep-samples",
+        "synchronous=FULL",
+        "openapi.json",
+    ] {
+        assert!(
+            run.stdout().contains(s),
+            "serve --help lacks {s}:\n{}",
+            run.stdout()
+        );
+    }
+    let run = doorwatch(["replay", "--help"]).success();
+    for s in [
+        "--to",
+        "--rate",
+        "--concurrency",
+        "--ack-log",
+        "--mqtt",
+        "percentiles",
+        "Examples",
+    ] {
+        assert!(
+            run.stdout().contains(s),
+            "replay --help lacks {s}:\n{}",
+            run.stdout()
+        );
+    }
+}
+
+#[test]
+fn serve_refuses_a_missing_model_and_a_busy_port_clearly() {
+    let dir = TempDir::new("serve-errors");
+    doorwatch(["serve", "--model"]).failure();
+    doorwatch([
+        "serve",
+        "--model",
+        dir.join("nope.json").to_str().expect("utf8"),
+    ])
+    .failure()
+    .stderr_has("no such model file");
+    let busy = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = busy.local_addr().expect("addr").to_string();
+    let db = dir.join("d.sqlite");
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--listen",
+        &addr,
+        "--db",
+        db.to_str().expect("utf8"),
+    ])
+    .failure()
+    .stderr_has(&format!("cannot listen on {addr}"));
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--listen",
+        "localhost",
+        "--db",
+        db.to_str().expect("utf8"),
+    ])
+    .failure()
+    .stderr_has("is not IP:PORT");
+    doorwatch(["serve", "--fake-diagnoser", "--max-body", "lots"])
+        .failure()
+        .stderr_has("expected a number of bytes");
+}
+
+#[test]
+fn replay_reports_counts_throughput_and_latency() {
+    let dir = TempDir::new("replay-report");
+    let ds = dir.join("ops.jsonl");
+    dataset(&ds, 30, 100);
+    let serve = Serve::start(&dir.join("h.sqlite"), &dir.join("serve.log"), &[]);
+    let run = doorwatch([
+        "replay",
+        ds.to_str().expect("utf8"),
+        "--to",
+        &serve.url,
+        "--concurrency",
+        "3",
+    ])
+    .success();
+    let out = run.stdout();
+    assert!(out.contains("replayed 30 operations"), "{out}");
+    assert!(
+        out.contains("acknowledged 30 (30 new, 0 already stored), refused 0, failed 0"),
+        "{out}"
+    );
+    assert!(out.contains("p50") && out.contains("p99"), "{out}");
+    // Again: all idempotent duplicates.
+    let run = doorwatch([
+        "replay",
+        ds.to_str().expect("utf8"),
+        "--to",
+        &serve.url,
+        "--json",
+    ])
+    .success();
+    let r: serde_json::Value = serde_json::from_str(&run.stdout()).expect("json report");
+    assert_eq!(
+        (r["accepted"].as_u64(), r["duplicates"].as_u64()),
+        (Some(0), Some(30)),
+        "{r}"
+    );
+    // Nowhere to send: not acknowledged, exit status 1, the reason printed.
+    drop(serve);
+    doorwatch([
+        "replay",
+        ds.to_str().expect("utf8"),
+        "--to",
+        "http://127.0.0.1:9",
+        "--timeout",
+        "5",
+    ])
+    .failure()
+    .stderr_has("30 of 30 operations were not acknowledged");
+}
+
+/// kill -9 of the server in the middle of a replay loses no acknowledged operation and
+/// leaves no partial row.
+#[test]
+fn kill_9_during_a_replay_loses_no_acknowledged_operation() {
+    let dir = TempDir::new("kill9");
+    let ds = dir.join("ops.jsonl");
+    let total = 600;
+    dataset(&ds, total, 200);
+    let db = dir.join("history.sqlite");
+    let acks = dir.join("acked.tsv");
+    let mut serve = Serve::start(&db, &dir.join("serve1.log"), &["--keep-samples"]);
+    let replay = Command::new(bin())
+        .args([
+            "replay",
+            ds.to_str().expect("utf8"),
+            "--to",
+            &serve.url,
+            "--rate",
+            "300",
+            "--concurrency",
+            "8",
+            "--timeout",
+            "5",
+            "--ack-log",
+        ])
+        .arg(&acks)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn replay");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while lines(&acks).len() < 100 {
+        assert!(
+            Instant::now() < deadline,
+            "replay made no progress; serve stderr:\n{}",
+            serve.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    serve.child.kill().expect("kill -9"); // SIGKILL
+    serve.child.wait().expect("reap");
+    let out = replay.wait_with_output().expect("replay output");
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        !out.status.success(),
+        "the replay should have lost its server:\n{stdout}"
+    );
+    let acked: BTreeSet<String> = lines(&acks).into_iter().collect();
+    assert!(
+        acked.len() >= 100 && acked.len() < total,
+        "acked {} of {total}:\n{stdout}",
+        acked.len()
+    );
+
+    // Restart on the same database: recovery, then every acknowledged operation is there.
+    let serve2 = Serve::start(&db, &dir.join("serve2.log"), &["--keep-samples"]);
+    let c = rusqlite::Connection::open(&db).expect("open db");
+    let ok: String = c
+        .query_row("PRAGMA integrity_check", [], |r| r.get(0))
+        .expect("integrity");
+    assert_eq!(ok, "ok");
+    let stored: BTreeSet<String> = {
+        let mut st = c
+            .prepare("SELECT door_id || char(9) || operation_id FROM operations")
+            .expect("sql");
+        st.query_map([], |r| r.get(0))
+            .expect("query")
+            .map(|r| r.expect("row"))
+            .collect()
+    };
+    let lost: Vec<&String> = acked.difference(&stored).collect();
+    assert!(
+        lost.is_empty(),
+        "{} acknowledged operations lost, e.g. {:?}",
+        lost.len(),
+        &lost[..lost.len().min(5)]
+    );
+    // No partial rows: every operation has its samples, complete; the door counts add up.
+    let (ops, with_samples, complete, door_total): (i64, i64, i64, i64) = c
+        .query_row(
+            "SELECT (SELECT count(*) FROM operations),
+                    (SELECT count(*) FROM operations o JOIN samples s ON s.seq = o.seq),
+                    (SELECT count(*) FROM samples WHERE open_n = 200 AND close_n = 200 AND length(data) = 8 * 4 * 400),
+                    (SELECT sum(operations) FROM doors)",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
+        )
+        .expect("counts");
+    assert_eq!(
+        (with_samples, complete, door_total),
+        (ops, ops, ops),
+        "partial rows"
+    );
+    drop(c);
+    // Each acknowledged operation is served in full by the restarted service.
+    for line in acked.iter().take(20) {
+        let (door, id) = line.split_once('\t').expect("tab");
+        let mut r = ureq::get(&format!("{}/api/v1/operations/{door}/{id}", serve2.url))
+            .call()
+            .expect("detail");
+        let v: serde_json::Value = serde_json::from_str(
+            &r.body_mut()
+                .with_config()
+                .limit(1 << 26)
+                .read_to_string()
+                .expect("body"),
+        )
+        .expect("json");
+        assert_eq!(
+            v["samples"]["open"]["time_s"].as_array().map(Vec::len),
+            Some(200),
+            "{line}"
+        );
+        assert!(v["diagnosis"]["verdict"].is_string(), "{line}");
+    }
+    // Finishing the replay stores the rest exactly once.
+    doorwatch([
+        "replay",
+        ds.to_str().expect("utf8"),
+        "--to",
+        &serve2.url,
+        "--concurrency",
+        "4",
+    ])
+    .success();
+    let c = rusqlite::Connection::open(&db).expect("open db");
+    let n: i64 = c
+        .query_row("SELECT count(*) FROM operations", [], |r| r.get(0))
+        .expect("count");
+    assert_eq!(n, total as i64, "serve stderr:\n{}", serve2.stderr());
+}

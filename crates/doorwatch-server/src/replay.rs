@@ -1,0 +1,639 @@
+//! The `replay` client: sends operations to a running service over HTTP (each answered
+//! after its commit) or publishes them to an MQTT broker, and measures throughput and
+//! latency. Backfill and load generator.
+//!
+//! Latency: with a rate limit it is measured from each operation's *scheduled* send
+//! time (so a server that falls behind shows up as latency, not as a slower schedule —
+//! no coordinated omission); without one (`rate = 0`, closed loop) from the actual send.
+
+use doorwatch::Operation;
+use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
+use std::io::Write;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Errors of `replay`.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// A setting is out of range.
+    #[error("invalid replay setting `{field}`: {message}")]
+    Config {
+        /// The setting.
+        field: &'static str,
+        /// Why.
+        message: String,
+    },
+    /// The ack log could not be written.
+    #[error("ack log {path}: {source}")]
+    AckLog {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// An operation could not be serialised.
+    #[error("operation {0}: cannot serialise: {1}")]
+    Serialise(String, String),
+    /// The MQTT connection failed.
+    #[error("MQTT broker {url}: {message}")]
+    Mqtt {
+        /// Broker.
+        url: String,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// Where to send.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Target {
+    /// A doorwatch service, `http://HOST:PORT` (POST /api/v1/operations).
+    Http(String),
+    /// An MQTT broker `mqtt://HOST[:PORT]`; `topic` may contain `{door}`.
+    Mqtt {
+        /// Broker URL.
+        url: String,
+        /// Topic template, default `doorwatch/{door}/operations`.
+        topic: String,
+    },
+}
+
+/// Settings of a replay. Defaults: as fast as possible, 4 in flight, each operation
+/// once, 60 s timeout per request.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayConfig {
+    /// Destination.
+    pub target: Target,
+    /// Operations per second; 0 means as fast as the target answers.
+    pub rate: f64,
+    /// Requests in flight at once (HTTP: worker connections; MQTT: QoS 1 window).
+    pub concurrency: usize,
+    /// Send the operations this many times; copies after the first get the id suffix
+    /// `~rK` (K = 1, 2, …) so that they are new operations (load generation).
+    pub repeat: usize,
+    /// Per-request timeout, s.
+    pub timeout_s: f64,
+}
+
+impl ReplayConfig {
+    /// Validates the settings.
+    pub fn check(&self) -> Result<(), ReplayError> {
+        let bad = |field, message: String| Err(ReplayError::Config { field, message });
+        if !(self.rate.is_finite() && self.rate >= 0.0) {
+            return bad("rate", format!("{} is not ≥ 0", self.rate));
+        }
+        if !(1..=1024).contains(&self.concurrency) {
+            return bad(
+                "concurrency",
+                format!("{} is outside 1–1024", self.concurrency),
+            );
+        }
+        if !(1..=1_000_000).contains(&self.repeat) {
+            return bad("repeat", format!("{} is outside 1–1000000", self.repeat));
+        }
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return bad("timeout", format!("{} is not > 0", self.timeout_s));
+        }
+        match &self.target {
+            Target::Http(u) => {
+                if !u.starts_with("http://") {
+                    return bad(
+                        "to",
+                        format!("`{u}`: expected http://HOST:PORT (TLS is not built in)"),
+                    );
+                }
+            }
+            Target::Mqtt { url, .. } => {
+                crate::service::parse_mqtt_url(url).map_err(|e| ReplayError::Config {
+                    field: "mqtt",
+                    message: e.to_string(),
+                })?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One operation ready to send: the header fields and the strokes serialised once.
+pub struct Prepared {
+    door_id: String,
+    operation_id: String,
+    profile_s: f64,
+    label: Option<String>,
+    strokes: Box<RawValue>,
+}
+
+#[derive(Serialize)]
+struct Body<'a> {
+    operation_id: &'a str,
+    door_id: &'a str,
+    profile_s: f64,
+    label: &'a Option<String>,
+    strokes: &'a RawValue,
+}
+
+impl Prepared {
+    /// Serialises the strokes of `op` once.
+    pub fn new(op: &Operation) -> Result<Prepared, ReplayError> {
+        let strokes = serde_json::value::to_raw_value(&op.strokes)
+            .map_err(|e| ReplayError::Serialise(op.operation_id.clone(), e.to_string()))?;
+        Ok(Prepared {
+            door_id: op.door_id.clone(),
+            operation_id: op.operation_id.clone(),
+            profile_s: op.profile_s,
+            label: op.label.clone(),
+            strokes,
+        })
+    }
+
+    fn id(&self, copy: usize) -> String {
+        if copy == 0 {
+            self.operation_id.clone()
+        } else {
+            format!("{}~r{copy}", self.operation_id)
+        }
+    }
+
+    fn body(&self, id: &str) -> Vec<u8> {
+        serde_json::to_vec(&Body {
+            operation_id: id,
+            door_id: &self.door_id,
+            profile_s: self.profile_s,
+            label: &self.label,
+            strokes: &self.strokes,
+        })
+        .unwrap_or_default()
+    }
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplayReport {
+    /// Operations sent.
+    pub sent: u64,
+    /// Newly stored (HTTP 201; MQTT: acknowledged by the broker).
+    pub accepted: u64,
+    /// Already stored (HTTP 200, idempotent duplicate).
+    pub duplicates: u64,
+    /// Refused by the service (HTTP 4xx).
+    pub rejected: u64,
+    /// Not acknowledged: transport error, timeout, HTTP 5xx.
+    pub failed: u64,
+    /// The first few refusals and failures, `door/id: message`.
+    pub problems: Vec<String>,
+    /// Wall time, s.
+    pub elapsed_s: f64,
+    /// Acknowledged operations per second.
+    pub throughput_per_s: f64,
+    /// Latency percentiles of acknowledged operations, ms.
+    pub latency_ms: Percentiles,
+    /// Bytes sent (bodies).
+    pub bytes_sent: u64,
+}
+
+/// Latency percentiles, ms (nearest-rank).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// Nearest-rank percentiles of `v` (sorted in place).
+pub fn percentiles(v: &mut [f64]) -> Percentiles {
+    if v.is_empty() {
+        return Percentiles::default();
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| v[((p / 100.0 * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+    Percentiles {
+        p50: at(50.0),
+        p90: at(90.0),
+        p99: at(99.0),
+        max: v[v.len() - 1],
+    }
+}
+
+/// Shared bookkeeping of the workers.
+struct Tally {
+    accepted: AtomicU64,
+    duplicates: AtomicU64,
+    rejected: AtomicU64,
+    failed: AtomicU64,
+    bytes: AtomicU64,
+    problems: Mutex<Vec<String>>,
+    latencies: Mutex<Vec<f64>>,
+    ack_log: Option<Mutex<(std::path::PathBuf, std::io::LineWriter<std::fs::File>)>>,
+    ack_err: Mutex<Option<ReplayError>>,
+}
+
+impl Tally {
+    fn problem(&self, s: String) {
+        let mut p = self.problems.lock().unwrap_or_else(|e| e.into_inner());
+        if p.len() < 20 {
+            p.push(s);
+        }
+    }
+    fn acked(&self, door: &str, id: &str, latency_ms: f64) {
+        self.latencies
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(latency_ms);
+        if let Some(log) = &self.ack_log {
+            let mut g = log.lock().unwrap_or_else(|e| e.into_inner());
+            let (path, w) = &mut *g;
+            if let Err(source) = writeln!(w, "{door}\t{id}") {
+                *self.ack_err.lock().unwrap_or_else(|e| e.into_inner()) =
+                    Some(ReplayError::AckLog {
+                        path: path.clone(),
+                        source,
+                    });
+            }
+        }
+    }
+}
+
+/// A replay in progress: feed it batches of operations with [`Replayer::send`] (so a
+/// large dataset is streamed, never held whole), then [`Replayer::finish`].
+pub struct Replayer {
+    cfg: ReplayConfig,
+    tally: Tally,
+    /// Start of the rate schedule: the first send (not the opening of the dataset).
+    start: Option<Instant>,
+    sent: usize,
+}
+
+impl Replayer {
+    /// Checks the settings and opens the ack log. `ack_log`: a file that gets one line
+    /// `DOOR_ID<TAB>OPERATION_ID` per acknowledged operation, written (line-buffered)
+    /// as each acknowledgement arrives. The clock of the rate schedule (and of the
+    /// throughput) starts at the first [`Replayer::send`].
+    pub fn new(
+        cfg: &ReplayConfig,
+        ack_log: Option<&std::path::Path>,
+    ) -> Result<Replayer, ReplayError> {
+        cfg.check()?;
+        let ack_log = match ack_log {
+            Some(p) => Some(Mutex::new((
+                p.to_path_buf(),
+                std::io::LineWriter::new(std::fs::File::create(p).map_err(|source| {
+                    ReplayError::AckLog {
+                        path: p.to_path_buf(),
+                        source,
+                    }
+                })?),
+            ))),
+            None => None,
+        };
+        Ok(Replayer {
+            cfg: cfg.clone(),
+            tally: Tally {
+                accepted: AtomicU64::new(0),
+                duplicates: AtomicU64::new(0),
+                rejected: AtomicU64::new(0),
+                failed: AtomicU64::new(0),
+                bytes: AtomicU64::new(0),
+                problems: Mutex::new(Vec::new()),
+                latencies: Mutex::new(Vec::new()),
+                ack_log,
+                ack_err: Mutex::new(None),
+            },
+            start: None,
+            sent: 0,
+        })
+    }
+
+    /// Sends one batch; `copy` 0 sends the ids as they are, copy K ≥ 1 with suffix
+    /// `~rK`. `progress` is called with the number of operations done in this batch.
+    pub fn send(
+        &mut self,
+        ops: &[Prepared],
+        copy: usize,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<(), ReplayError> {
+        if ops.is_empty() {
+            return Ok(());
+        }
+        let k0 = self.sent;
+        self.sent += ops.len();
+        let start = *self.start.get_or_insert_with(Instant::now);
+        match &self.cfg.target {
+            Target::Http(url) => {
+                http(ops, copy, k0, &self.cfg, url, start, &self.tally, progress);
+                Ok(())
+            }
+            Target::Mqtt { url, topic } => mqtt(
+                ops,
+                copy,
+                k0,
+                &self.cfg,
+                url,
+                topic,
+                start,
+                &self.tally,
+                progress,
+            ),
+        }
+    }
+
+    /// The report of everything sent.
+    pub fn finish(self) -> Result<ReplayReport, ReplayError> {
+        let tally = self.tally;
+        let elapsed = self.start.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        if let Some(e) = tally
+            .ack_err
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()
+        {
+            return Err(e);
+        }
+        let mut lat =
+            std::mem::take(&mut *tally.latencies.lock().unwrap_or_else(|e| e.into_inner()));
+        let accepted = tally.accepted.load(Ordering::Relaxed);
+        let duplicates = tally.duplicates.load(Ordering::Relaxed);
+        Ok(ReplayReport {
+            sent: self.sent as u64,
+            accepted,
+            duplicates,
+            rejected: tally.rejected.load(Ordering::Relaxed),
+            failed: tally.failed.load(Ordering::Relaxed),
+            problems: std::mem::take(
+                &mut *tally.problems.lock().unwrap_or_else(|e| e.into_inner()),
+            ),
+            elapsed_s: elapsed,
+            throughput_per_s: (accepted + duplicates) as f64 / elapsed.max(1e-9),
+            latency_ms: percentiles(&mut lat),
+            bytes_sent: tally.bytes.load(Ordering::Relaxed),
+        })
+    }
+}
+
+/// Sends `ops`, `cfg.repeat` times, and reports (see [`Replayer`]).
+pub fn replay(
+    ops: &[Prepared],
+    cfg: &ReplayConfig,
+    ack_log: Option<&std::path::Path>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ReplayReport, ReplayError> {
+    let mut r = Replayer::new(cfg, ack_log)?;
+    for copy in 0..cfg.repeat {
+        let base = (copy * ops.len()) as u64;
+        r.send(ops, copy, &|n| progress(base + n))?;
+    }
+    r.finish()
+}
+
+fn scheduled(start: Instant, rate: f64, k: usize) -> Instant {
+    if rate > 0.0 {
+        start + Duration::from_secs_f64(k as f64 / rate)
+    } else {
+        Instant::now()
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn http(
+    ops: &[Prepared],
+    copy: usize,
+    k0: usize,
+    cfg: &ReplayConfig,
+    url: &str,
+    start: Instant,
+    tally: &Tally,
+    progress: &(dyn Fn(u64) + Sync),
+) {
+    let total = ops.len();
+    let next = AtomicUsize::new(0);
+    let done = AtomicU64::new(0);
+    let endpoint = format!("{}/api/v1/operations", url.trim_end_matches('/'));
+    std::thread::scope(|scope| {
+        for _ in 0..cfg.concurrency.min(total.max(1)) {
+            scope.spawn(|| {
+                let agent: ureq::Agent = ureq::Agent::config_builder()
+                    .http_status_as_error(false)
+                    .timeout_global(Some(Duration::from_secs_f64(cfg.timeout_s)))
+                    .build()
+                    .into();
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= total {
+                        break;
+                    }
+                    let op = &ops[k];
+                    let id = op.id(copy);
+                    let body = op.body(&id);
+                    let at = scheduled(start, cfg.rate, k0 + k);
+                    if let Some(wait) = at.checked_duration_since(Instant::now()) {
+                        std::thread::sleep(wait);
+                    }
+                    let sent_at = if cfg.rate > 0.0 { at } else { Instant::now() };
+                    tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
+                    let r = agent
+                        .post(&endpoint)
+                        .header("content-type", "application/json")
+                        .send(&body[..]);
+                    let ms = sent_at.elapsed().as_secs_f64() * 1e3;
+                    let who = format!("{}/{id}", op.door_id);
+                    match r {
+                        Ok(mut resp) => {
+                            let status = resp.status().as_u16();
+                            let text = resp.body_mut().read_to_string().unwrap_or_default();
+                            match status {
+                                201 | 200 => {
+                                    let c = if status == 201 {
+                                        &tally.accepted
+                                    } else {
+                                        &tally.duplicates
+                                    };
+                                    c.fetch_add(1, Ordering::Relaxed);
+                                    tally.acked(&op.door_id, &id, ms);
+                                }
+                                400..=499 => {
+                                    tally.rejected.fetch_add(1, Ordering::Relaxed);
+                                    tally.problem(format!(
+                                        "{who}: HTTP {status}: {}",
+                                        message_of(&text)
+                                    ));
+                                }
+                                _ => {
+                                    tally.failed.fetch_add(1, Ordering::Relaxed);
+                                    tally.problem(format!(
+                                        "{who}: HTTP {status}: {}",
+                                        message_of(&text)
+                                    ));
+                                }
+                            }
+                        }
+                        Err(e) => {
+                            tally.failed.fetch_add(1, Ordering::Relaxed);
+                            tally.problem(format!("{who}: {e}"));
+                        }
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                }
+            });
+        }
+    });
+}
+
+fn message_of(text: &str) -> String {
+    serde_json::from_str::<serde_json::Value>(text)
+        .ok()
+        .and_then(|v| v["message"].as_str().map(str::to_string))
+        .unwrap_or_else(|| text.chars().take(200).collect())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn mqtt(
+    ops: &[Prepared],
+    copy: usize,
+    k0: usize,
+    cfg: &ReplayConfig,
+    url: &str,
+    topic: &str,
+    start: Instant,
+    tally: &Tally,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<(), ReplayError> {
+    use rumqttc::Outgoing;
+    use rumqttc::v5::mqttbytes::QoS;
+    use rumqttc::v5::mqttbytes::v5::{Packet, PubAckReason};
+    use rumqttc::v5::{Client, Event, MqttOptions};
+    let fail = |message: String| ReplayError::Mqtt {
+        url: url.to_string(),
+        message,
+    };
+    let total = ops.len();
+    let (host, port) = crate::service::parse_mqtt_url(url).map_err(|e| fail(e.to_string()))?;
+    let id = format!(
+        "doorwatch-replay-{}-{}",
+        std::process::id(),
+        crate::time::now_ms() % 1_000_000_000
+    );
+    let mut opts = MqttOptions::new(id, host, port);
+    opts.set_keep_alive(Duration::from_secs(30))
+        .set_max_packet_size(Some(1 << 30))
+        .set_outgoing_inflight_upper_limit(cfg.concurrency.min(u16::MAX as usize) as u16);
+    let (client, mut conn) = Client::new(opts, cfg.concurrency.max(1));
+    // Wait for the connection.
+    loop {
+        match conn.recv_timeout(Duration::from_secs(10)) {
+            Ok(Ok(Event::Incoming(Packet::ConnAck(_)))) => break,
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => return Err(fail(format!("cannot connect: {e}"))),
+            Err(_) => return Err(fail("no CONNACK within 10 s".into())),
+        }
+    }
+    type Pending = std::collections::VecDeque<(String, String, Instant)>;
+    let queued: Arc<Mutex<Pending>> = Arc::default();
+    let done = AtomicU64::new(0);
+    std::thread::scope(|scope| -> Result<(), ReplayError> {
+        let q = queued.clone();
+        let tally_ref = tally;
+        let done_ref = &done;
+        let events = scope.spawn(move || {
+            let mut inflight: std::collections::HashMap<u16, (String, String, Instant)> =
+                Default::default();
+            let mut finished = 0usize;
+            while finished < total {
+                match conn.recv_timeout(Duration::from_secs_f64(cfg.timeout_s)) {
+                    Ok(Ok(Event::Outgoing(Outgoing::Publish(pkid)))) => {
+                        if let Some(x) = q.lock().unwrap_or_else(|e| e.into_inner()).pop_front() {
+                            inflight.insert(pkid, x);
+                        }
+                    }
+                    Ok(Ok(Event::Incoming(Packet::PubAck(ack)))) => {
+                        if let Some((door, id, t)) = inflight.remove(&ack.pkid) {
+                            finished += 1;
+                            if matches!(
+                                ack.reason,
+                                PubAckReason::Success | PubAckReason::NoMatchingSubscribers
+                            ) {
+                                tally_ref.accepted.fetch_add(1, Ordering::Relaxed);
+                                tally_ref.acked(&door, &id, t.elapsed().as_secs_f64() * 1e3);
+                            } else {
+                                tally_ref.rejected.fetch_add(1, Ordering::Relaxed);
+                                tally_ref.problem(format!(
+                                    "{door}/{id}: broker answered {:?}",
+                                    ack.reason
+                                ));
+                            }
+                            progress(done_ref.fetch_add(1, Ordering::Relaxed) + 1);
+                        }
+                    }
+                    Ok(Ok(_)) => {}
+                    Ok(Err(e)) => {
+                        tally_ref.problem(format!("connection: {e}"));
+                        break;
+                    }
+                    Err(_) => {
+                        tally_ref.problem(format!("no acknowledgement within {} s", cfg.timeout_s));
+                        break;
+                    }
+                }
+            }
+            total - finished
+        });
+        for (k, op) in ops.iter().enumerate() {
+            let id = op.id(copy);
+            let body = op.body(&id);
+            let at = scheduled(start, cfg.rate, k0 + k);
+            if let Some(wait) = at.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            let t = if cfg.rate > 0.0 { at } else { Instant::now() };
+            tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
+            queued
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push_back((op.door_id.clone(), id, t));
+            let topic = topic.replace("{door}", &op.door_id);
+            if let Err(e) = client.publish(topic, QoS::AtLeastOnce, false, body) {
+                tally.problem(format!("publish: {e}"));
+                break;
+            }
+        }
+        let missing = events.join().unwrap_or(total);
+        tally.failed.fetch_add(missing as u64, Ordering::Relaxed);
+        let _ = client.disconnect();
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        let p = percentiles(&mut v);
+        assert_eq!((p.p50, p.p90, p.p99, p.max), (50.0, 90.0, 99.0, 100.0));
+        let mut one = vec![7.0];
+        assert_eq!(percentiles(&mut one).p99, 7.0);
+        assert_eq!(percentiles(&mut []), Percentiles::default());
+    }
+
+    #[test]
+    fn copies_get_new_ids_and_the_same_strokes() {
+        let op = Operation {
+            operation_id: "5".into(),
+            door_id: "T01-D1".into(),
+            profile_s: 3.0,
+            ..Operation::default()
+        };
+        let p = Prepared::new(&op).expect("prepare");
+        let back: Operation = serde_json::from_slice(&p.body(&p.id(2))).expect("json");
+        assert_eq!(back.operation_id, "5~r2");
+        assert_eq!(back.strokes, op.strokes);
+        assert_eq!(p.id(0), "5");
+    }
+}

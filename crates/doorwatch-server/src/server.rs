@@ -1,0 +1,245 @@
+//! The router and the [`Server`] handle: runs the service on its own tokio runtime
+//! (so that callers — the CLI, tests — need no async code).
+
+use crate::service::{ServerError, Service, ServiceConfig};
+use crate::{api, dashboard};
+use axum::Router;
+use axum::routing::{MethodRouter, get, post};
+use doorwatch::diagnose::Diagnoser;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Every API route, `(method, path under /api/v1)`. The router is built from this table,
+/// and the OpenAPI test checks it against `openapi.json` both ways.
+pub const API_ROUTES: &[(&str, &str)] = &[
+    ("GET", "/health"),
+    ("POST", "/operations"),
+    ("GET", "/operations/{door_id}/{operation_id}"),
+    ("GET", "/doors"),
+    ("GET", "/doors/{door_id}"),
+    ("GET", "/doors/{door_id}/operations"),
+    ("GET", "/alarms"),
+    ("GET", "/openapi.json"),
+];
+
+/// The handler of one entry of [`API_ROUTES`].
+pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>>> {
+    Some(match (method, path) {
+        ("GET", "/health") => get(api::health),
+        ("POST", "/operations") => post(api::post_operation),
+        ("GET", "/operations/{door_id}/{operation_id}") => get(api::operation),
+        ("GET", "/doors") => get(api::doors),
+        ("GET", "/doors/{door_id}") => get(api::door),
+        ("GET", "/doors/{door_id}/operations") => get(api::door_operations),
+        ("GET", "/alarms") => get(api::alarms),
+        ("GET", "/openapi.json") => get(api::openapi),
+        _ => return None,
+    })
+}
+
+/// The whole HTTP surface: `/api/v1/…` (JSON) and the dashboard (`/`, HTML).
+pub fn router(service: Arc<Service>) -> Router {
+    let mut api = Router::new();
+    for (method, path) in API_ROUTES {
+        if let Some(h) = api_handler(method, path) {
+            api = api.route(path, h);
+        }
+    }
+    let api = api
+        .fallback(api::api_not_found)
+        .method_not_allowed_fallback(api::method_not_allowed);
+    Router::new()
+        .nest("/api/v1", api)
+        .route("/", get(dashboard::fleet_page))
+        .route("/doors/{door_id}", get(dashboard::door_page))
+        .route(
+            "/operations/{door_id}/{operation_id}",
+            get(dashboard::operation_page),
+        )
+        .route("/alarms", get(dashboard::alarms_page))
+        .route("/assets/style.css", get(dashboard::style))
+        .route("/assets/live.js", get(dashboard::script))
+        .fallback(dashboard::not_found_page)
+        .with_state(service)
+}
+
+/// A running service.
+pub struct Server {
+    addr: SocketAddr,
+    service: Arc<Service>,
+    stop: tokio::sync::watch::Sender<bool>,
+    handle: tokio::runtime::Handle,
+    thread: Option<JoinHandle<Result<(), ServerError>>>,
+}
+
+impl Server {
+    /// Checks the settings, opens the database, binds the listen address, connects to
+    /// the MQTT broker (if configured; waits up to 10 s for the subscription), and
+    /// serves in background threads. Returns once the service accepts requests.
+    pub fn start(
+        config: ServiceConfig,
+        diagnoser: Arc<dyn Diagnoser>,
+    ) -> Result<Server, ServerError> {
+        let service = Arc::new(Service::new(config, diagnoser)?);
+        let addr = service.config.listen_addr()?;
+        let bind_err = |source| ServerError::Bind {
+            addr: addr.to_string(),
+            source,
+        };
+        let listener = std::net::TcpListener::bind(addr).map_err(bind_err)?;
+        listener.set_nonblocking(true).map_err(bind_err)?;
+        let local = listener.local_addr().map_err(bind_err)?;
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .thread_name("doorwatch-serve")
+            .build()
+            .map_err(|source| ServerError::Io {
+                what: "starting the async runtime",
+                source,
+            })?;
+        let handle = rt.handle().clone();
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<(), ServerError>>();
+        let svc = service.clone();
+        let thread = std::thread::Builder::new()
+            .name("doorwatch-serve-main".into())
+            .spawn(move || -> Result<(), ServerError> {
+                let out = rt.block_on(async move {
+                    let listener =
+                        tokio::net::TcpListener::from_std(listener).map_err(|source| {
+                            ServerError::Io {
+                                what: "registering the listener",
+                                source,
+                            }
+                        })?;
+                    let mqtt = match svc.config.mqtt.clone() {
+                        Some(m) => Some(tokio::spawn(crate::mqtt::run(
+                            svc.clone(),
+                            m,
+                            stop_rx.clone(),
+                            ready_tx.clone(),
+                        ))),
+                        None => {
+                            let _ = ready_tx.send(Ok(()));
+                            None
+                        }
+                    };
+                    let mut rx = stop_rx.clone();
+                    let served = axum::serve(listener, router(svc.clone()))
+                        .with_graceful_shutdown(async move {
+                            let _ = rx.wait_for(|s| *s).await;
+                        })
+                        .await;
+                    if let Some(m) = mqtt {
+                        let _ = m.await;
+                    }
+                    served.map_err(|source| ServerError::Io {
+                        what: "serving HTTP",
+                        source,
+                    })
+                });
+                rt.shutdown_timeout(Duration::from_secs(5));
+                out
+            })
+            .map_err(|source| ServerError::Io {
+                what: "starting the server thread",
+                source,
+            })?;
+        let mut server = Server {
+            addr: local,
+            service,
+            stop,
+            handle,
+            thread: Some(thread),
+        };
+        match ready_rx.recv_timeout(Duration::from_secs(15)) {
+            Ok(Ok(())) => Ok(server),
+            Ok(Err(e)) => {
+                let _ = server.stop_and_join();
+                Err(e)
+            }
+            Err(_) => {
+                let r = server.stop_and_join();
+                Err(r.err().unwrap_or(ServerError::Mqtt {
+                    url: server
+                        .service
+                        .config
+                        .mqtt
+                        .as_ref()
+                        .map(|m| m.url.clone())
+                        .unwrap_or_default(),
+                    message: "no subscription acknowledgement within 15 s".into(),
+                }))
+            }
+        }
+    }
+
+    /// The bound address (useful with port 0).
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// `http://IP:PORT`.
+    pub fn url(&self) -> String {
+        format!("http://{}", self.addr)
+    }
+
+    /// The shared state.
+    pub fn service(&self) -> &Arc<Service> {
+        &self.service
+    }
+
+    fn stop_and_join(&mut self) -> Result<(), ServerError> {
+        let _ = self.stop.send(true);
+        let r = match self.thread.take() {
+            Some(t) => t.join().unwrap_or(Ok(())),
+            None => Ok(()),
+        };
+        self.service.store.close();
+        r
+    }
+
+    /// Graceful stop: no new connections, in-flight requests finish (and commit), MQTT
+    /// disconnects, the writer drains its queue.
+    pub fn shutdown(mut self) -> Result<(), ServerError> {
+        self.stop_and_join()
+    }
+
+    /// Serves until SIGINT (Ctrl-C) or SIGTERM, then stops gracefully.
+    pub fn run_until_signal(self) -> Result<(), ServerError> {
+        let (tx, rx) = std::sync::mpsc::channel::<&'static str>();
+        let t = tx.clone();
+        self.handle.spawn(async move {
+            if tokio::signal::ctrl_c().await.is_ok() {
+                let _ = t.send("SIGINT");
+            }
+        });
+        #[cfg(unix)]
+        {
+            let t = tx.clone();
+            let _guard = self.handle.enter();
+            if let Ok(mut term) =
+                tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+            {
+                self.handle.spawn(async move {
+                    if term.recv().await.is_some() {
+                        let _ = t.send("SIGTERM");
+                    }
+                });
+            }
+        }
+        drop(tx);
+        if let Ok(sig) = rx.recv() {
+            tracing::warn!("{sig}: stopping (finishing in-flight operations)");
+        }
+        self.shutdown()
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.stop_and_join();
+    }
+}

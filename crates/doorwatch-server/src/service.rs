@@ -1,0 +1,372 @@
+//! The service: configuration, shared state, the ingestion path shared by HTTP and
+//! MQTT, and the [`Server`] handle that runs it all on its own tokio runtime.
+
+use crate::payload::{PayloadError, parse_operation};
+use crate::store::{Origin, Store, StoreError, Written};
+use crate::time::{format_rfc3339_ms, now_ms};
+use doorwatch::Operation;
+use doorwatch::diagnose::{Diagnoser, Diagnosis};
+use serde::{Deserialize, Serialize};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// Errors of starting and running the service.
+#[derive(Debug, thiserror::Error)]
+pub enum ServerError {
+    /// A configuration value is out of range.
+    #[error("invalid service setting `{field}`: {message}")]
+    Config {
+        /// The setting.
+        field: &'static str,
+        /// Why it is invalid.
+        message: String,
+    },
+    /// The history database could not be opened.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The listen address could not be bound.
+    #[error("cannot listen on {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The MQTT broker could not be reached or refused the subscription.
+    #[error("MQTT broker {url}: {message}")]
+    Mqtt {
+        /// The broker URL.
+        url: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Another I/O error (runtime, threads).
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: &'static str,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+}
+
+/// MQTT ingestion settings.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MqttConfig {
+    /// Broker, `mqtt://HOST[:PORT]` (port 1883 by default). Plain TCP only.
+    pub url: String,
+    /// Topic filter subscribed to, default `doorwatch/+/operations` (one topic per door).
+    pub topic: String,
+    /// MQTT v5 shared-subscription group: subscribe to `$share/GROUP/TOPIC` so that the
+    /// broker splits the stream between every instance of the group. Default none.
+    pub share_group: Option<String>,
+    /// Client id; default `doorwatch-serve-PID-MILLIS`. With a fixed id the session is
+    /// persistent (clean start off, 1 day expiry): messages published while the service
+    /// is down are delivered when it comes back.
+    pub client_id: Option<String>,
+}
+
+impl Default for MqttConfig {
+    fn default() -> Self {
+        MqttConfig {
+            url: "mqtt://127.0.0.1:1883".into(),
+            topic: "doorwatch/+/operations".into(),
+            share_group: None,
+            client_id: None,
+        }
+    }
+}
+
+impl MqttConfig {
+    /// Host and port of [`MqttConfig::url`].
+    pub fn host_port(&self) -> Result<(String, u16), ServerError> {
+        parse_mqtt_url(&self.url)
+    }
+
+    /// The filter actually subscribed to (with the `$share/GROUP/` prefix if shared).
+    pub fn subscription(&self) -> String {
+        match &self.share_group {
+            Some(g) => format!("$share/{g}/{}", self.topic),
+            None => self.topic.clone(),
+        }
+    }
+
+    /// Validates the settings.
+    pub fn check(&self) -> Result<(), ServerError> {
+        self.host_port()?;
+        let bad = |field, message: String| Err(ServerError::Config { field, message });
+        if self.topic.is_empty() || self.topic.starts_with('$') {
+            return bad(
+                "mqtt.topic",
+                format!("`{}` is not a topic filter", self.topic),
+            );
+        }
+        for (k, level) in self.topic.split('/').enumerate() {
+            let last = k == self.topic.split('/').count() - 1;
+            if (level.contains('+') && level != "+")
+                || (level.contains('#') && (level != "#" || !last))
+            {
+                return bad(
+                    "mqtt.topic",
+                    format!(
+                        "`{}`: `+` and `#` must fill a whole level (`#` only the last)",
+                        self.topic
+                    ),
+                );
+            }
+        }
+        if let Some(g) = &self.share_group
+            && (g.is_empty() || g.contains(['/', '+', '#']))
+        {
+            return bad(
+                "mqtt.share_group",
+                format!("`{g}` must be non-empty without `/`, `+`, `#`"),
+            );
+        }
+        if let Some(c) = &self.client_id
+            && (c.is_empty() || c.len() > 128)
+        {
+            return bad("mqtt.client_id", "must have 1 to 128 characters".into());
+        }
+        Ok(())
+    }
+}
+
+/// Parses `mqtt://HOST[:PORT]` (also `tcp://`).
+pub fn parse_mqtt_url(url: &str) -> Result<(String, u16), ServerError> {
+    let bad = |message: String| ServerError::Config {
+        field: "mqtt.url",
+        message,
+    };
+    let rest = url
+        .strip_prefix("mqtt://")
+        .or_else(|| url.strip_prefix("tcp://"))
+        .ok_or_else(|| {
+            bad(format!(
+                "`{url}`: expected mqtt://HOST[:PORT] (TLS, mqtts://, is not built in)"
+            ))
+        })?;
+    let rest = rest.trim_end_matches('/');
+    let (host, port) = match rest.rsplit_once(':') {
+        Some((h, p)) if !h.ends_with(']') || h.starts_with('[') => {
+            let port = p
+                .parse::<u16>()
+                .map_err(|_| bad(format!("`{url}`: port `{p}` is not a number 1–65535")))?;
+            (
+                h.trim_start_matches('[').trim_end_matches(']').to_string(),
+                port,
+            )
+        }
+        _ => (rest.to_string(), 1883),
+    };
+    if host.is_empty() || host.contains(['/', '?', '@']) || port == 0 {
+        return Err(bad(format!("`{url}`: expected mqtt://HOST[:PORT]")));
+    }
+    Ok((host, port))
+}
+
+/// Settings of the service. Defaults: `doorwatch.sqlite`, `127.0.0.1:8080`, results
+/// only (no raw samples), 16 MiB bodies, batches of up to 256 operations, no MQTT.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServiceConfig {
+    /// The SQLite history file (created if missing).
+    pub db: PathBuf,
+    /// HTTP listen address, `IP:PORT` (port 0: any free port).
+    pub listen: String,
+    /// Also store each operation's raw samples (about 190 kB for two 3 s strokes at
+    /// 1 ms); needed for the current and speed traces of the dashboard.
+    pub keep_samples: bool,
+    /// Largest accepted body (HTTP) or payload (MQTT), bytes.
+    pub max_body_bytes: usize,
+    /// The most operations one group commit takes.
+    pub max_batch: usize,
+    /// MQTT ingestion, if any.
+    pub mqtt: Option<MqttConfig>,
+    /// What diagnoses (shown by `/health` and the dashboard), e.g. the model's path.
+    pub model: String,
+}
+
+impl Default for ServiceConfig {
+    fn default() -> Self {
+        ServiceConfig {
+            db: PathBuf::from("doorwatch.sqlite"),
+            listen: "127.0.0.1:8080".into(),
+            keep_samples: false,
+            max_body_bytes: 16 << 20,
+            max_batch: 256,
+            mqtt: None,
+            model: String::new(),
+        }
+    }
+}
+
+impl ServiceConfig {
+    /// The listen address.
+    pub fn listen_addr(&self) -> Result<SocketAddr, ServerError> {
+        self.listen.parse().map_err(|_| ServerError::Config {
+            field: "listen",
+            message: format!("`{}` is not IP:PORT (e.g. 127.0.0.1:8080)", self.listen),
+        })
+    }
+
+    /// Validates every setting.
+    pub fn check(&self) -> Result<(), ServerError> {
+        self.listen_addr()?;
+        if !(1024..=1 << 30).contains(&self.max_body_bytes) {
+            return Err(ServerError::Config {
+                field: "max_body_bytes",
+                message: format!("{} is outside 1 KiB – 1 GiB", self.max_body_bytes),
+            });
+        }
+        if !(1..=10_000).contains(&self.max_batch) {
+            return Err(ServerError::Config {
+                field: "max_batch",
+                message: format!("{} is outside 1–10000", self.max_batch),
+            });
+        }
+        if self.db.as_os_str().is_empty() {
+            return Err(ServerError::Config {
+                field: "db",
+                message: "empty path".into(),
+            });
+        }
+        if let Some(m) = &self.mqtt {
+            m.check()?;
+        }
+        Ok(())
+    }
+}
+
+/// Why an operation was not accepted.
+#[derive(Debug, thiserror::Error)]
+pub enum IngestError {
+    /// The payload is malformed (nothing was stored).
+    #[error(transparent)]
+    Payload(#[from] PayloadError),
+    /// The store refused or failed (nothing was stored).
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// The diagnoser panicked (a bug; nothing was stored).
+    #[error("internal error: {0}")]
+    Internal(String),
+}
+
+/// The answer to an accepted operation: its diagnosis and where it is stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ingested {
+    /// The diagnosis (for a duplicate: the stored one).
+    #[serde(flatten)]
+    pub diagnosis: Diagnosis,
+    /// Insertion number.
+    pub seq: i64,
+    /// When the service (first) accepted it, RFC 3339 UTC.
+    pub received_at: String,
+    /// True when this operation was already stored (idempotent retry): nothing new was
+    /// written.
+    pub duplicate: bool,
+}
+
+/// Counters since start (shown by `/health`).
+#[derive(Debug, Default)]
+pub struct Counters {
+    /// Operations newly stored.
+    pub stored: AtomicU64,
+    /// Idempotent duplicates answered.
+    pub duplicates: AtomicU64,
+    /// Bodies refused over HTTP.
+    pub rejected_http: AtomicU64,
+    /// Payloads refused over MQTT (logged, acknowledged, stored nowhere).
+    pub rejected_mqtt: AtomicU64,
+    /// MQTT messages acknowledged after their commit.
+    pub mqtt_acked: AtomicU64,
+    /// Store failures (nothing acknowledged).
+    pub store_errors: AtomicU64,
+}
+
+/// The shared state of a running service.
+pub struct Service {
+    /// The settings.
+    pub config: ServiceConfig,
+    /// The history.
+    pub store: Store,
+    /// The diagnosis model.
+    pub diagnoser: Arc<dyn Diagnoser>,
+    /// Counters since start.
+    pub counters: Counters,
+    /// Whether the MQTT client is connected (and subscribed).
+    pub mqtt_connected: AtomicBool,
+    /// Start time, ms since the epoch.
+    pub started_ms: i64,
+}
+
+impl Service {
+    /// Opens the store and builds the state.
+    pub fn new(
+        config: ServiceConfig,
+        diagnoser: Arc<dyn Diagnoser>,
+    ) -> Result<Service, ServerError> {
+        config.check()?;
+        let store = Store::open(&config.db, config.keep_samples, config.max_batch)?;
+        Ok(Service {
+            config,
+            store,
+            diagnoser,
+            counters: Counters::default(),
+            mqtt_connected: AtomicBool::new(false),
+            started_ms: now_ms(),
+        })
+    }
+
+    /// Parses, diagnoses and stores one operation; resolves only after the commit.
+    /// Parsing and diagnosis run on the blocking pool.
+    pub async fn ingest(
+        self: &Arc<Self>,
+        body: axum::body::Bytes,
+        origin: Origin,
+    ) -> Result<Ingested, IngestError> {
+        let limit = self.config.max_body_bytes;
+        let diagnoser = self.diagnoser.clone();
+        let parsed =
+            tokio::task::spawn_blocking(move || -> Result<(Operation, Diagnosis), PayloadError> {
+                let op = parse_operation(&body, limit)?;
+                let d = diagnoser.diagnose(&op);
+                Ok((op, d))
+            })
+            .await;
+        let (op, diagnosis) = match parsed {
+            Ok(Ok(x)) => x,
+            Ok(Err(e)) => return Err(e.into()),
+            Err(join) => {
+                return Err(IngestError::Internal(format!(
+                    "the diagnoser failed: {join}"
+                )));
+            }
+        };
+        let rx = self.store.submit(Arc::new(op), diagnosis, origin);
+        let written: Written = match rx.await {
+            Ok(Ok(w)) => w,
+            Ok(Err(e)) => {
+                if !matches!(e, StoreError::Conflict { .. }) {
+                    self.counters.store_errors.fetch_add(1, Ordering::Relaxed);
+                }
+                return Err(e.into());
+            }
+            Err(_) => return Err(StoreError::WriterGone.into()),
+        };
+        if written.duplicate {
+            self.counters.duplicates.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.counters.stored.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(Ingested {
+            diagnosis: written.diagnosis,
+            seq: written.seq,
+            received_at: format_rfc3339_ms(written.received_ms),
+            duplicate: written.duplicate,
+        })
+    }
+}

@@ -1,0 +1,444 @@
+//! The HTTP API end to end: accepted operations, idempotency, queries, every kind of bad
+//! input (answered 4xx with a message naming the problem, nothing stored).
+
+use crate::support::*;
+use serde_json::{Value, json};
+use std::io::{Read, Write};
+
+fn post_op(s: &TestServer, op: &doorwatch::Operation) -> Answer {
+    post(&format!("{}/api/v1/operations", s.url), &body(op))
+}
+
+#[test]
+fn health_answers_on_an_empty_database() {
+    let s = TestServer::start("health", false);
+    let a = get(&format!("{}/api/v1/health", s.url));
+    assert_eq!(a.status, 200, "{}", a.text);
+    assert_eq!(a.json["status"], "ok");
+    assert_eq!(a.json["totals"]["operations"], 0);
+    assert_eq!(a.json["last_seq"], 0);
+    assert_eq!(a.json["keep_samples"], false);
+}
+
+#[test]
+fn an_accepted_operation_is_answered_stored_and_listed() {
+    let s = TestServer::start("accept", false);
+    let healthy = operation("T01-D3", "op-1", 200, 0.8);
+    let faulty = operation("T01-D3", "op-2", 200, 2.5);
+    let a = post_op(&s, &healthy);
+    assert_eq!(a.status, 201, "{}", a.text);
+    assert_eq!(a.json["verdict"], "healthy");
+    assert_eq!(a.json["class"], "normal");
+    assert_eq!(a.json["duplicate"], false);
+    assert_eq!(a.json["operation_id"], "op-1");
+    assert!(
+        a.json["received_at"]
+            .as_str()
+            .is_some_and(|t| t.ends_with('Z'))
+    );
+    assert_eq!(
+        a.location.as_deref(),
+        Some("/api/v1/operations/T01-D3/op-1")
+    );
+    let b = post_op(&s, &faulty);
+    assert_eq!(b.status, 201, "{}", b.text);
+    assert_eq!(
+        (b.json["verdict"].as_str(), b.json["class"].as_str()),
+        (Some("fault"), Some("roller"))
+    );
+    assert!(b.json["seq"].as_i64() > a.json["seq"].as_i64());
+
+    let doors = get(&format!("{}/api/v1/doors", s.url));
+    assert_eq!(doors.status, 200);
+    let d = &doors.json[0];
+    assert_eq!(d["door_id"], "T01-D3");
+    assert_eq!(d["train"], "T01");
+    assert_eq!(d["latest"]["operation_id"], "op-2");
+    assert_eq!(d["latest"]["verdict"], "fault");
+    assert_eq!(
+        d["counts"],
+        json!({"operations": 2, "healthy": 1, "fault": 1, "undetermined": 0})
+    );
+
+    let ops = get(&format!("{}/api/v1/doors/T01-D3/operations", s.url));
+    assert_eq!(ops.status, 200, "{}", ops.text);
+    let rows = ops.json.as_array().expect("array");
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["operation_id"], "op-1", "oldest first");
+    for (row, posted) in rows.iter().zip([&a.json, &b.json]) {
+        for k in [
+            "operation_id",
+            "received_at",
+            "verdict",
+            "class",
+            "spe",
+            "t2",
+            "seq",
+        ] {
+            assert_eq!(row[k], posted[k], "field {k}");
+        }
+        assert_eq!(row["limits"]["spe"], posted["limits"]["spe"]);
+        assert_eq!(row["limits"]["t2"], posted["limits"]["t2"]);
+        let p = &posted["params"];
+        assert_eq!(row["params"]["J_c"], p["close"]["J"]);
+        assert_eq!(row["params"]["beta_o"], p["open"]["beta"]);
+    }
+
+    let alarms = get(&format!("{}/api/v1/alarms", s.url));
+    assert_eq!(
+        alarms.json.as_array().map(Vec::len),
+        Some(1),
+        "{}",
+        alarms.text
+    );
+    assert_eq!(alarms.json[0]["operation_id"], "op-2");
+
+    let detail = get(&format!("{}/api/v1/operations/T01-D3/op-2", s.url));
+    assert_eq!(detail.status, 200, "{}", detail.text);
+    assert_eq!(detail.json["diagnosis"]["rules"], b.json["rules"]);
+    assert_eq!(
+        detail.json["samples"],
+        Value::Null,
+        "samples are not kept by default"
+    );
+    assert_eq!(count(&s.db(), "samples"), 0);
+}
+
+#[test]
+fn kept_samples_come_back_bit_for_bit() {
+    let s = TestServer::start("samples", true);
+    let op = operation("T02-D1", "7", 120, 0.9);
+    assert_eq!(post_op(&s, &op).status, 201);
+    let d = get(&format!("{}/api/v1/operations/T02-D1/7", s.url));
+    let back: doorwatch::Strokes =
+        serde_json::from_value(d.json["samples"].clone()).expect("strokes");
+    assert_eq!(back, op.strokes);
+    let none = get(&format!(
+        "{}/api/v1/operations/T02-D1/7?samples=false",
+        s.url
+    ));
+    assert_eq!(none.json["samples"], Value::Null);
+    assert_eq!(count(&s.db(), "samples"), 1);
+}
+
+#[test]
+fn a_duplicate_is_idempotent_and_a_reused_id_is_a_conflict() {
+    let s = TestServer::start("dup", false);
+    let op = operation("T01-D1", "42", 100, 0.8);
+    let first = post_op(&s, &op);
+    assert_eq!(first.status, 201, "{}", first.text);
+    let again = post_op(&s, &op);
+    assert_eq!(again.status, 200, "{}", again.text);
+    assert_eq!(again.json["duplicate"], true);
+    for k in [
+        "seq",
+        "received_at",
+        "verdict",
+        "class",
+        "spe",
+        "t2",
+        "params",
+    ] {
+        assert_eq!(again.json[k], first.json[k], "{k}");
+    }
+    let mut other = op.clone();
+    other.strokes.open.current_a[10] += 0.5;
+    let c = post_op(&s, &other);
+    assert_eq!(c.status, 409, "{}", c.text);
+    assert_eq!(c.json["code"], "conflict");
+    assert!(
+        c.json["message"].as_str().unwrap_or("").contains("`42`"),
+        "{}",
+        c.text
+    );
+    assert_eq!(count(&s.db(), "operations"), 1);
+    let d = get(&format!("{}/api/v1/doors", s.url));
+    assert_eq!(d.json[0]["counts"]["operations"], 1);
+    // The same id on another door is another operation.
+    let mut elsewhere = op.clone();
+    elsewhere.door_id = "T01-D2".into();
+    assert_eq!(post_op(&s, &elsewhere).status, 201);
+    assert_eq!(count(&s.db(), "operations"), 2);
+}
+
+/// Each bad body, the status it must get, and a fragment its message must contain.
+fn bad_bodies() -> Vec<(&'static str, Vec<u8>, u16, &'static str)> {
+    let good = serde_json::to_value(operation("T01-D1", "1", 60, 0.8)).expect("json");
+    let edit = |f: &dyn Fn(&mut Value)| {
+        let mut v = good.clone();
+        f(&mut v);
+        serde_json::to_vec(&v).expect("json")
+    };
+    let mut truncated = serde_json::to_vec(&good).expect("json");
+    truncated.truncate(truncated.len() / 2);
+    vec![
+        (
+            "syntax",
+            b"{\"operation_id\": \"1\",, }".to_vec(),
+            400,
+            "bad JSON at line 1, column",
+        ),
+        ("truncated", truncated, 400, "EOF"),
+        ("empty", Vec::new(), 400, "empty"),
+        ("array", b"[1, 2]".to_vec(), 400, "expected a JSON object"),
+        (
+            "trailing",
+            [serde_json::to_vec(&good).expect("json"), b"x".to_vec()].concat(),
+            400,
+            "trailing characters",
+        ),
+        (
+            "missing stroke",
+            edit(&|v| {
+                v["strokes"].as_object_mut().map(|o| o.remove("close"));
+            }),
+            400,
+            "missing field `close`",
+        ),
+        (
+            "missing door",
+            edit(&|v| {
+                v.as_object_mut().map(|o| o.remove("door_id"));
+            }),
+            400,
+            "missing field `door_id`",
+        ),
+        (
+            "non-numeric",
+            edit(&|v| v["strokes"]["open"]["current_a"][5] = json!("1.5A")),
+            400,
+            "strokes.open.current_a[5]",
+        ),
+        (
+            "null sample",
+            edit(&|v| v["strokes"]["close"]["angle_rad"][0] = Value::Null),
+            400,
+            "strokes.close.angle_rad[0]",
+        ),
+        (
+            "mismatched",
+            edit(&|v| {
+                v["strokes"]["open"]["voltage_v"]
+                    .as_array_mut()
+                    .map(|a| a.pop());
+            }),
+            422,
+            "`voltage_v` has 59 samples but `time_s` has 60",
+        ),
+        (
+            "too few",
+            serde_json::to_vec(&operation("T01-D1", "1", 20, 0.8)).expect("json"),
+            422,
+            "20 samples, at least 50",
+        ),
+        (
+            "time backwards",
+            edit(&|v| v["strokes"]["open"]["time_s"][3] = json!(0.0)),
+            422,
+            "does not increase",
+        ),
+        (
+            "bad profile",
+            edit(&|v| v["profile_s"] = json!(-3.0)),
+            422,
+            "profile_s",
+        ),
+        (
+            "empty id",
+            edit(&|v| v["operation_id"] = json!("")),
+            422,
+            "`operation_id` is empty",
+        ),
+        (
+            "unknown stroke",
+            edit(&|v| v["strokes"]["middle"] = v["strokes"]["open"].clone()),
+            400,
+            "unknown field `middle`",
+        ),
+    ]
+}
+
+#[test]
+fn every_bad_body_is_refused_with_a_message_and_nothing_is_stored() {
+    let s = TestServer::start("bad", true);
+    for (what, body, status, fragment) in bad_bodies() {
+        let a = post(&format!("{}/api/v1/operations", s.url), &body);
+        assert_eq!(a.status, status, "{what}: {}", a.text);
+        assert!(a.content_type.starts_with("application/json"), "{what}");
+        let msg = a.json["message"].as_str().unwrap_or_default();
+        assert!(
+            msg.contains(fragment),
+            "{what}: message {msg:?} lacks {fragment:?}"
+        );
+        assert_eq!(a.json["status"], status, "{what}");
+    }
+    for table in ["operations", "samples", "doors"] {
+        assert_eq!(count(&s.db(), table), 0, "{table}");
+    }
+    let h = get(&format!("{}/api/v1/health", s.url));
+    assert_eq!(h.json["counters"]["rejected_http"], bad_bodies().len());
+}
+
+#[test]
+fn an_oversize_body_gets_413_with_or_without_a_length() {
+    let s = TestServer::start_with("big", |c| c.max_body_bytes = 64 * 1024);
+    let op = operation("T01-D1", "big", 2000, 0.8);
+    let data = body(&op);
+    // With a Content-Length (refused before reading), and chunked without one (the limit
+    // is enforced while reading). The server may answer and close before the whole body
+    // is sent, so write errors are tolerated and the answer read from the socket.
+    for chunked in [false, true] {
+        let mut tcp =
+            std::net::TcpStream::connect(s.url.trim_start_matches("http://")).expect("connect");
+        let framing = if chunked {
+            "Transfer-Encoding: chunked".to_string()
+        } else {
+            format!("Content-Length: {}", data.len())
+        };
+        write!(tcp, "POST /api/v1/operations HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n{framing}\r\nConnection: close\r\n\r\n").expect("write");
+        for chunk in data.chunks(8192) {
+            let ok = if chunked {
+                write!(tcp, "{:x}\r\n", chunk.len()).is_ok()
+                    && tcp.write_all(chunk).is_ok()
+                    && tcp.write_all(b"\r\n").is_ok()
+            } else {
+                tcp.write_all(chunk).is_ok()
+            };
+            if !ok {
+                break;
+            }
+        }
+        if chunked {
+            let _ = tcp.write_all(b"0\r\n\r\n");
+        }
+        let mut reply = Vec::new();
+        let _ = tcp.read_to_end(&mut reply);
+        let reply = String::from_utf8_lossy(&reply);
+        assert!(
+            reply.starts_with("HTTP/1.1 413"),
+            "chunked={chunked}: {reply}"
+        );
+        assert!(reply.contains("65536"), "chunked={chunked}: {reply}");
+    }
+    assert_eq!(count(&s.db(), "operations"), 0);
+    // A small one still passes.
+    assert_eq!(
+        post(
+            &format!("{}/api/v1/operations", s.url),
+            &body(&operation("T01-D1", "ok", 60, 0.8))
+        )
+        .status,
+        201
+    );
+}
+
+#[test]
+fn queries_page_filter_and_refuse_nonsense() {
+    let s = TestServer::start("query", false);
+    for k in 0..10 {
+        let beta = if k % 3 == 0 { 2.5 } else { 0.8 };
+        assert_eq!(
+            post_op(&s, &operation("T03-D2", &format!("{k}"), 60, beta)).status,
+            201
+        );
+    }
+    let url = |q: &str| format!("{}/api/v1/doors/T03-D2/operations{q}", s.url);
+    let ids = |a: &Answer| -> Vec<String> {
+        a.json
+            .as_array()
+            .expect("array")
+            .iter()
+            .map(|r| r["operation_id"].as_str().unwrap_or("").to_string())
+            .collect()
+    };
+    assert_eq!(ids(&get(&url("?limit=3"))), ["0", "1", "2"]);
+    assert_eq!(ids(&get(&url("?limit=3&latest=true"))), ["7", "8", "9"]);
+    let all = get(&url(""));
+    let seq3 = all.json[3]["seq"].as_i64().expect("seq");
+    assert_eq!(
+        ids(&get(&url(&format!("?after_seq={seq3}&limit=2")))),
+        ["4", "5"]
+    );
+    let t0 = all.json[0]["received_at"].as_str().expect("t").to_string();
+    assert_eq!(
+        get(&url(&format!("?since={t0}")))
+            .json
+            .as_array()
+            .map(Vec::len),
+        Some(10)
+    );
+    assert_eq!(
+        get(&url("?since=2999-01-01T00:00:00Z"))
+            .json
+            .as_array()
+            .map(Vec::len),
+        Some(0)
+    );
+    assert_eq!(
+        get(&url("?since=0")).json.as_array().map(Vec::len),
+        Some(10)
+    );
+    let alarms = get(&format!("{}/api/v1/alarms?door=T03-D2&limit=2", s.url));
+    assert_eq!(ids(&alarms), ["9", "6"], "newest first");
+
+    for (q, fragment) in [
+        ("?limit=0", "`limit=0`"),
+        ("?limit=abc", "`limit=abc`"),
+        ("?since=yesterday", "`since`"),
+        ("?limt=3", "unknown query parameter `limt`"),
+        ("?latest=maybe", "`latest=maybe`"),
+        ("?limit=1&limit=2", "given twice"),
+    ] {
+        let a = get(&url(q));
+        assert_eq!(a.status, 400, "{q}: {}", a.text);
+        assert!(
+            a.json["message"].as_str().unwrap_or("").contains(fragment),
+            "{q}: {}",
+            a.text
+        );
+    }
+    let a = get(&format!("{}/api/v1/doors/T99-D9/operations", s.url));
+    assert_eq!(a.status, 404, "{}", a.text);
+    assert!(a.json["message"].as_str().unwrap_or("").contains("T99-D9"));
+    assert_eq!(
+        get(&format!("{}/api/v1/operations/T03-D2/nope", s.url)).status,
+        404
+    );
+    let a = get(&format!("{}/api/v1/no/such/route", s.url));
+    assert_eq!(
+        (a.status, a.json["code"].as_str()),
+        (404, Some("not_found"))
+    );
+    let a = send("DELETE", &format!("{}/api/v1/doors", s.url));
+    assert_eq!(
+        (a.status, a.json["code"].as_str()),
+        (405, Some("method_not_allowed")),
+        "{}",
+        a.text
+    );
+}
+
+#[test]
+fn concurrent_posts_are_all_stored_once() {
+    let s = TestServer::start("concurrent", false);
+    let url = format!("{}/api/v1/operations", s.url);
+    std::thread::scope(|scope| {
+        for t in 0..6 {
+            let url = url.clone();
+            scope.spawn(move || {
+                for k in 0..10 {
+                    let a = post(
+                        &url,
+                        &body(&operation(&format!("T0{t}-D1"), &format!("{k}"), 80, 0.8)),
+                    );
+                    assert_eq!(a.status, 201, "{}", a.text);
+                }
+            });
+        }
+    });
+    assert_eq!(count(&s.db(), "operations"), 60);
+    let h = get(&format!("{}/api/v1/health", s.url));
+    assert_eq!(h.json["totals"]["operations"], 60);
+    assert_eq!(h.json["totals"]["doors"], 6);
+    assert!(h.json["counters"]["commits"].as_i64().unwrap_or(0) <= 60);
+}

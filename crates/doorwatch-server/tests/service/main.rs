@@ -1,0 +1,11 @@
+//! Integration tests of the door-health service, one test binary: each test starts its
+//! own server (in process, on a free loopback port, with a temporary database and the
+//! deterministic fake diagnoser) and talks to it over real HTTP / MQTT.
+
+mod support;
+
+mod api;
+mod browser;
+mod fuzz;
+mod mqtt;
+mod openapi;

@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""Writes crates/doorwatch-server/src/openapi.json, the OpenAPI 3 description of the
+doorwatch service API. Run after changing the API; tests/service/openapi.rs checks every
+route and every response field of the running service against the file.
+
+    python3 crates/doorwatch-server/tools/gen_openapi.py
+"""
+import json
+import pathlib
+
+def ref(name):
+    return {"$ref": f"#/components/schemas/{name}"}
+
+def nullable(schema):
+    return {**schema, "nullable": True}
+
+NUM = {"type": "number"}
+INT = {"type": "integer"}
+STR = {"type": "string"}
+BOOL = {"type": "boolean"}
+TIME = {"type": "string", "format": "date-time", "description": "RFC 3339 UTC, milliseconds"}
+
+def obj(props, required=None, description=None):
+    o = {"type": "object", "additionalProperties": False, "properties": props,
+         "required": sorted(props) if required is None else required}
+    if description:
+        o["description"] = description
+    return o
+
+VERDICT = {"type": "string", "enum": ["healthy", "fault", "undetermined"]}
+
+diagnosis_props = {
+    "operation_id": STR,
+    "door_id": STR,
+    "profile_s": {**NUM, "description": "EDCU open/close time setting, s"},
+    "verdict": VERDICT,
+    "class": {**STR, "description": "`normal`, a trained fault class (`roller`, `nut`, ...) or `unknown`"},
+    "reason": nullable({**STR, "description": "why `undetermined`, or remarks"}),
+    "params": nullable(ref("OperationParams")),
+    "offsets": nullable({"type": "array", "items": NUM, "minItems": 6, "maxItems": 6,
+                          "description": "relative offsets from the healthy reference, Table 2 order J_c, alpha_c, beta_c, J_o, alpha_o, beta_o"}),
+    "spe": nullable({**NUM, "description": "squared prediction error (Q)"}),
+    "t2": nullable({**NUM, "description": "Hotelling T²"}),
+    "phi": nullable({**NUM, "description": "combined index φ"}),
+    "limits": ref("Limits"),
+    "top_contributor": nullable(STR),
+    "contributions": {"type": "array", "description": "(variable, contribution) pairs, Table 2 order",
+                      "items": {"type": "array", "minItems": 2, "maxItems": 2,
+                                "items": {"oneOf": [STR, NUM]}}},
+    "rules": {"type": "array", "items": STR, "description": "identification rules that matched"},
+    "method": {**STR, "description": "identification method that produced `class`"},
+}
+
+stroke = obj({k: {"type": "array", "items": NUM} for k in ["time_s", "current_a", "voltage_v", "angle_rad"]},
+             description="One stroke's samples, all arrays of equal length (at least 50), time strictly increasing.")
+
+summary_props = {
+    "seq": {**INT, "description": "insertion number, increasing over the database (a paging cursor)"},
+    "door_id": STR,
+    "operation_id": STR,
+    "received_at": TIME,
+    "source": {"type": "string", "enum": ["http", "mqtt"]},
+    "profile_s": NUM,
+    "label": nullable({**STR, "description": "the label the sender gave (known condition), if any"}),
+    "verdict": VERDICT,
+    "class": STR,
+    "reason": nullable(STR),
+    "spe": nullable(NUM),
+    "t2": nullable(NUM),
+    "phi": nullable(NUM),
+    "limits": ref("StoredLimits"),
+    "params": nullable(ref("SixParams")),
+    "top_contributor": nullable(STR),
+}
+
+schemas = {
+    "Operation": {
+        "type": "object", "additionalProperties": False,
+        "description": "One door operation (the JSON form of the interchange format). Unknown fields are refused.",
+        "required": ["operation_id", "door_id", "profile_s", "strokes"],
+        "properties": {
+            "operation_id": {**STR, "description": "unique per door; at most 200 bytes, no `/`"},
+            "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); at most 200 bytes, no `/`"},
+            "profile_s": {**NUM, "description": "EDCU open/close time setting, s (> 0)"},
+            "label": nullable(STR),
+            "strokes": ref("Strokes"),
+        },
+    },
+    "Strokes": obj({"open": ref("Stroke"), "close": ref("Stroke")}),
+    "Stroke": stroke,
+    "StrokeParams": obj({"J": NUM, "alpha": NUM, "beta": NUM}),
+    "OperationParams": obj({"close": ref("StrokeParams"), "open": ref("StrokeParams")}),
+    "SixParams": obj({k: NUM for k in ["J_c", "alpha_c", "beta_c", "J_o", "alpha_o", "beta_o"]},
+                     description="The six estimated parameters by their Table 2 names"),
+    "Limits": obj({"spe": NUM, "t2": NUM, "phi": NUM}),
+    "StoredLimits": obj({"spe": nullable(NUM), "t2": nullable(NUM), "phi": nullable(NUM)},
+                        description="The limits in force (null where not finite)"),
+    "Diagnosis": obj(diagnosis_props),
+    "Ingested": obj({**diagnosis_props,
+                     "seq": INT,
+                     "received_at": TIME,
+                     "duplicate": {**BOOL, "description": "true: this operation was already stored (idempotent retry); nothing new was written"}},
+                    description="The diagnosis of an accepted operation and where it is stored"),
+    "OperationSummary": obj(summary_props),
+    "OperationDetail": obj({**summary_props,
+                            "diagnosis": ref("Diagnosis"),
+                            "samples": nullable(ref("Strokes"))}),
+    "Counts": obj({k: INT for k in ["operations", "healthy", "fault", "undetermined"]}),
+    "LatestOperation": obj({"seq": INT, "operation_id": STR, "received_at": TIME, "verdict": VERDICT, "class": STR}),
+    "DoorSummary": obj({"door_id": STR, "train": STR, "latest": ref("LatestOperation"), "counts": ref("Counts")}),
+    "Health": obj({
+        "status": {"type": "string", "enum": ["ok"]},
+        "version": STR,
+        "model": STR,
+        "db": STR,
+        "schema_version": INT,
+        "keep_samples": BOOL,
+        "max_body_bytes": INT,
+        "started_at": TIME,
+        "uptime_s": NUM,
+        "last_seq": {**INT, "description": "seq of the newest stored operation; changes when anything new is stored"},
+        "totals": obj({"operations": INT, "doors": INT, "with_samples": INT}),
+        "counters": obj({k: INT for k in ["stored", "duplicates", "rejected_http", "rejected_mqtt", "mqtt_acked", "store_errors", "commits"]}),
+        "mqtt": nullable(obj({"url": STR, "subscription": STR, "connected": BOOL})),
+    }),
+    "Error": obj({
+        "status": INT,
+        "code": {"type": "string", "enum": ["empty", "too_large", "bad_json", "invalid", "bad_body", "conflict",
+                                             "not_found", "bad_query", "method_not_allowed", "unavailable",
+                                             "store_error", "internal"]},
+        "message": {**STR, "description": "what is wrong, naming the JSON path / parameter"},
+    }),
+}
+
+def resp(desc, schema):
+    return {"description": desc, "content": {"application/json": {"schema": schema}}}
+
+ERR = ref("Error")
+def errors(*codes):
+    text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
+            413: "body too large", 422: "well-formed but breaks a rule of the format", 503: "database unavailable"}
+    return {str(c): resp(text[c], ERR) for c in codes}
+
+def q(name, desc, schema):
+    return {"name": name, "in": "query", "required": False, "description": desc, "schema": schema}
+
+def p(name, desc):
+    return {"name": name, "in": "path", "required": True, "description": desc, "schema": STR}
+
+SINCE = q("since", "only operations received at or after this time: RFC 3339 (`2026-05-01T12:00:00Z`) or Unix seconds", STR)
+LIMIT = lambda d: q("limit", f"at most this many rows (1–100000, default {d})", {**INT, "minimum": 1, "maximum": 100000})
+
+paths = {
+    "/health": {"get": {"operationId": "health", "summary": "Service status, totals and counters",
+                        "responses": {"200": resp("the service is up", ref("Health")), **errors(503)}}},
+    "/operations": {"post": {
+        "operationId": "postOperation", "summary": "Submit one operation; answers its diagnosis after it is committed",
+        "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Operation")}}},
+        "responses": {"201": resp("stored (header Location: its detail URL)", ref("Ingested")),
+                      "200": resp("already stored with the same content: the stored diagnosis, nothing written", ref("Ingested")),
+                      **errors(400, 409, 413, 422, 503)}}},
+    "/operations/{door_id}/{operation_id}": {"get": {
+        "operationId": "getOperation", "summary": "One stored operation in full (samples if kept)",
+        "parameters": [p("door_id", "the door"), p("operation_id", "the operation"),
+                       q("samples", "include the raw samples (default true; null when not kept)", BOOL)],
+        "responses": {"200": resp("the operation", ref("OperationDetail")), **errors(400, 404, 503)}}},
+    "/doors": {"get": {"operationId": "listDoors", "summary": "Every door with its latest verdict and counts",
+                       "responses": {"200": resp("doors by id", {"type": "array", "items": ref("DoorSummary")}), **errors(400, 503)}}},
+    "/doors/{door_id}": {"get": {"operationId": "getDoor", "summary": "One door's latest verdict and counts",
+                                 "parameters": [p("door_id", "the door")],
+                                 "responses": {"200": resp("the door", ref("DoorSummary")), **errors(400, 404, 503)}}},
+    "/doors/{door_id}/operations": {"get": {
+        "operationId": "listDoorOperations", "summary": "A door's diagnoses, oldest first",
+        "parameters": [p("door_id", "the door"), SINCE,
+                       q("after_seq", "only rows with seq greater than this (paging cursor: pass the last seq seen)", {**INT, "minimum": 0}),
+                       LIMIT(1000),
+                       q("latest", "true: the most recent `limit` rows (still oldest first) instead of the first `limit`", BOOL)],
+        "responses": {"200": resp("diagnoses, oldest first", {"type": "array", "items": ref("OperationSummary")}),
+                      **errors(400, 404, 503)}}},
+    "/alarms": {"get": {
+        "operationId": "listAlarms", "summary": "Fault verdicts, newest first",
+        "parameters": [SINCE, q("door", "only this door", STR), LIMIT(100)],
+        "responses": {"200": resp("alarms, newest first", {"type": "array", "items": ref("OperationSummary")}), **errors(400, 503)}}},
+    "/openapi.json": {"get": {"operationId": "openapi", "summary": "This description",
+                              "responses": {"200": {"description": "OpenAPI 3 document",
+                                                    "content": {"application/json": {"schema": {"type": "object"}}}}}}},
+}
+
+doc = {
+    "openapi": "3.0.3",
+    "info": {"title": "doorwatch door-health service", "version": "1",
+             "description": "Every operation (an opening and a closing stroke of one door) is checked, diagnosed, "
+                            "stored in SQLite and answered only after its commit. Errors are JSON "
+                            "`{status, code, message}`; unknown query parameters are refused. See docs/service.md."},
+    "servers": [{"url": "/api/v1"}],
+    "paths": paths,
+    "components": {"schemas": schemas},
+}
+
+out = pathlib.Path(__file__).resolve().parent.parent / "src" / "openapi.json"
+out.write_text(json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+print(f"wrote {out}")
