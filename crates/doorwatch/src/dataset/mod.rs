@@ -15,12 +15,44 @@
 //!
 //! The JSON Lines form holds one [`Operation`] per line, exactly the serde form of the
 //! struct (the same object the service accepts).
+//!
+//! # Reading
+//!
+//! - [`Dataset::open`] parses and checks `manifest.csv` and groups its rows into
+//!   [`OperationEntry`]s (manifest order); [`Dataset::load`] reads one operation into the
+//!   caller's [`ReadScratch`]; [`Dataset::read_all`] reads every operation in parallel
+//!   (order preserved); [`Dataset::batches`] streams them in parallel batches with
+//!   bounded memory.
+//! - [`parse_stroke_csv`] is the hot path: a hand-rolled parser over `memchr` and
+//!   `fast-float2` that fills the caller's [`Stroke`] buffers without allocating.
+//! - [`parse_operation_json`] parses one JSON operation (the HTTP body and the JSON Lines
+//!   line), [`JsonlReader`] / [`JsonlWriter`] read and write JSON Lines.
+//! - [`Source`] opens either form, so that every command can take either.
+//!
+//! Every error names the file, the line and the column (field) and what was expected.
+//! With [`OnError::Skip`] a bad operation is skipped and reported in
+//! [`Loaded::skipped`] with its error — counted, never silently dropped.
 
+mod folder;
+mod jsonl;
+mod manifest;
+mod source;
+mod stroke_csv;
+mod tables;
+mod text;
 mod types;
 mod writer;
 
+pub use folder::*;
+pub use jsonl::*;
+pub use manifest::*;
+pub use source::*;
+pub use stroke_csv::*;
+pub use tables::*;
 pub use types::*;
 pub use writer::*;
+
+use std::path::{Path, PathBuf};
 
 /// Errors of reading and writing datasets.
 #[derive(Debug, thiserror::Error)]
@@ -53,4 +85,83 @@ pub enum DatasetError {
         /// What is wrong.
         message: String,
     },
+    /// A JSON operation (an HTTP body or a line of a JSON Lines file) that is not valid.
+    #[error("{}", json_display(.path, .line, .column, .message))]
+    Json {
+        /// The JSON Lines file, or `None` for a document that did not come from a file.
+        path: Option<PathBuf>,
+        /// 1-based line: of the file for JSON Lines, of the document otherwise; `None`
+        /// for a rule broken by the whole operation (e.g. too few samples).
+        line: Option<usize>,
+        /// 1-based character column in that line, when known.
+        column: Option<usize>,
+        /// What is wrong, with the JSON path of the offending value when known, e.g.
+        /// ``strokes.open.current_a[17]: invalid type: string "x", expected f64``.
+        message: String,
+    },
+}
+
+fn json_display(
+    path: &Option<PathBuf>,
+    line: &Option<usize>,
+    column: &Option<usize>,
+    message: &str,
+) -> String {
+    let at = match (path, line, column) {
+        (Some(p), Some(l), Some(c)) => format!("{}:{l}:{c}", p.display()),
+        (Some(p), Some(l), None) => format!("{}:{l}", p.display()),
+        (Some(p), None, _) => p.display().to_string(),
+        (None, Some(l), Some(c)) => format!("JSON line {l}, column {c}"),
+        (None, Some(l), None) => format!("JSON line {l}"),
+        (None, None, _) => "JSON operation".to_string(),
+    };
+    format!("{at}: {message}")
+}
+
+impl DatasetError {
+    /// The file the error is in, when it is about one file.
+    pub fn file(&self) -> Option<&Path> {
+        match self {
+            DatasetError::Io { path, .. } | DatasetError::Parse { path, .. } => Some(path),
+            DatasetError::Json { path, .. } => path.as_deref(),
+            DatasetError::Invalid { .. } => None,
+        }
+    }
+
+    /// The 1-based line, when known.
+    pub fn line(&self) -> Option<usize> {
+        match self {
+            DatasetError::Parse { line, .. } => Some(*line),
+            DatasetError::Json { line, .. } => *line,
+            _ => None,
+        }
+    }
+
+    /// The 1-based column (CSV field number, or JSON character column), when known.
+    pub fn column(&self) -> Option<usize> {
+        match self {
+            DatasetError::Parse { column, .. } => Some(*column),
+            DatasetError::Json { column, .. } => *column,
+            _ => None,
+        }
+    }
+
+    /// The message without its location.
+    pub fn message(&self) -> String {
+        match self {
+            DatasetError::Io { source, .. } => source.to_string(),
+            DatasetError::Parse { message, .. } | DatasetError::Json { message, .. } => {
+                message.clone()
+            }
+            DatasetError::Invalid { context, message } => format!("{context}: {message}"),
+        }
+    }
+}
+
+/// Builds a [`DatasetError::Io`] for `path`.
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }

@@ -1,4 +1,5 @@
-use super::{Answer, DatasetError, DatasetInfo, Direction, Operation, Stroke, Truth};
+use super::{Answer, DatasetError, DatasetInfo, Direction, Operation, Stroke, Truth, io_err};
+use std::collections::HashSet;
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -11,13 +12,6 @@ pub const STROKE_HEADER: &str = "time_s,current_a,voltage_v,angle_rad";
 pub const TRUTH_HEADER: &str = "operation_id,direction,J,alpha,beta,Ke";
 /// The exact header of `answers.csv`.
 pub const ANSWERS_HEADER: &str = "operation_id,label,severity";
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
-    move |source| DatasetError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
 
 /// Writes one stroke as CSV (header [`STROKE_HEADER`]); floats in shortest round-trip
 /// form, so that reading gives back the same bits.
@@ -43,6 +37,22 @@ pub fn write_stroke_csv<W: Write>(mut w: W, s: &Stroke) -> std::io::Result<()> {
     Ok(())
 }
 
+/// A manifest field must not hold a separator, a quote or a line break, nor start or end
+/// with white space (the reader rejects all of these).
+fn check_field(name: &str, value: &str) -> Result<(), String> {
+    if value.contains([',', '"', '\n', '\r']) {
+        return Err(format!(
+            "`{name}` `{value}` holds a comma, quote or line break"
+        ));
+    }
+    if value.trim() != value {
+        return Err(format!(
+            "`{name}` `{value}` has leading or trailing white space"
+        ));
+    }
+    Ok(())
+}
+
 /// A file name safe on every file system for an operation id.
 fn file_stem(operation_id: &str) -> String {
     operation_id
@@ -59,7 +69,10 @@ fn file_stem(operation_id: &str) -> String {
 
 /// Writes a dataset folder operation by operation (bounded memory).
 ///
-/// Stroke files go to `strokes/<operation_id>_<direction>.csv`. `truth.csv` and
+/// Stroke files go to `strokes/<stem>_<direction>.csv`, where the stem is the operation
+/// id with every character other than ASCII letters, digits, `-`, `_` and `.` replaced by
+/// `_`; if two ids give the same stem (also ignoring case, for case-insensitive file
+/// systems), the later one gets `~2`, `~3`, … appended. `truth.csv` and
 /// `answers.csv` are written only if some operation comes with truth or an answer.
 /// Call [`DatasetWriter::finish`] to flush; a writer dropped without it may leave
 /// buffered rows unwritten.
@@ -69,6 +82,8 @@ pub struct DatasetWriter {
     truth: Option<BufWriter<File>>,
     answers: Option<BufWriter<File>>,
     operations: usize,
+    ids: HashSet<String>,
+    stems: HashSet<String>,
 }
 
 impl DatasetWriter {
@@ -93,6 +108,8 @@ impl DatasetWriter {
             truth: None,
             answers: None,
             operations: 0,
+            ids: HashSet::new(),
+            stems: HashSet::new(),
         })
     }
 
@@ -124,15 +141,73 @@ impl DatasetWriter {
         truth: Option<&[Truth]>,
         answer: Option<&Answer>,
     ) -> Result<(), DatasetError> {
-        for field in [&op.operation_id, &op.door_id] {
-            if field.contains([',', '"', '\n', '\r']) {
-                return Err(DatasetError::Invalid {
-                    context: format!("operation {}", op.operation_id),
-                    message: format!("`{field}` holds a comma, quote or line break"),
-                });
+        let context = || format!("operation `{}`", op.operation_id);
+        let invalid = |message: String| DatasetError::Invalid {
+            context: context(),
+            message,
+        };
+        // What the reader rejects, the writer refuses to write.
+        op.validate().map_err(invalid)?;
+        let label = op.label.as_deref().unwrap_or("");
+        for (name, field) in [
+            ("operation_id", op.operation_id.as_str()),
+            ("door_id", op.door_id.as_str()),
+            ("label", label),
+        ] {
+            check_field(name, field).map_err(invalid)?;
+        }
+        if let Some(rows) = truth {
+            for t in rows {
+                if t.operation_id != op.operation_id {
+                    return Err(invalid(format!(
+                        "a truth row names operation `{}`",
+                        t.operation_id
+                    )));
+                }
+                if ![t.j, t.alpha, t.beta, t.ke].iter().all(|v| v.is_finite()) {
+                    return Err(invalid(format!(
+                        "truth of the {} stroke is not finite",
+                        t.direction
+                    )));
+                }
+            }
+            for d in Direction::BOTH {
+                if rows.iter().filter(|t| t.direction == d).count() > 1 {
+                    return Err(invalid(format!("two truth rows for the {d} stroke")));
+                }
             }
         }
-        let stem = file_stem(&op.operation_id);
+        if let Some(a) = answer {
+            if a.operation_id != op.operation_id {
+                return Err(invalid(format!(
+                    "the answer names operation `{}`",
+                    a.operation_id
+                )));
+            }
+            if a.label.is_empty() {
+                return Err(invalid("the answer's label is empty".into()));
+            }
+            check_field("answer label", &a.label).map_err(invalid)?;
+            if !(0.0..=1.0).contains(&a.severity) {
+                return Err(invalid(format!(
+                    "severity {} is outside [0, 1]",
+                    a.severity
+                )));
+            }
+        }
+        if self.ids.contains(&op.operation_id) {
+            return Err(invalid(
+                "written twice: operation ids must be unique in a dataset".into(),
+            ));
+        }
+        self.ids.insert(op.operation_id.clone());
+        let base = file_stem(&op.operation_id);
+        let mut stem = base.clone();
+        let mut k = 1;
+        while !self.stems.insert(stem.to_ascii_lowercase()) {
+            k += 1;
+            stem = format!("{base}~{k}");
+        }
         let label = op.label.as_deref().unwrap_or("");
         let mpath = self.dir.join("manifest.csv");
         for d in Direction::BOTH {
