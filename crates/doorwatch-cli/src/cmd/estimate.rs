@@ -1,10 +1,765 @@
-//! `doorwatch estimate`.
+//! `doorwatch estimate`: J, α, β for every stroke (LIF + least squares).
+
+use super::common::{Format, progress};
+use anyhow::{Context, bail};
+use doorwatch::dataset::{Direction, OnError, ReadOptions, SizeHint, Source, Truth};
+use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver, StrokeEstimate, Window};
+use rayon::prelude::*;
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::PathBuf;
+
+const LONG_HELP: &str = "\
+Method (paper eqs. 4–7 with the corrections of NOTES.md): each stroke is oriented by its \
+net motion (s = sign(θ_end − θ_start), so any sign convention works), filtered by the \
+linear integral filter (window L samples, trapezoidal rule, O(1) per sample) and fitted \
+by Γ2θ = b1·Γ0i − a1·Γ1θ + b2·T²; then J = Kt/b1, α = a1·J, β = −b2·J. β > 0 is the \
+friction opposing the motion in both directions.
+
+Windows: `whole` (default) uses every run of samples where the door moves faster than 10 % \
+of its peak speed, away from the first and last 1 % of the travel (locks, seals, end \
+stops) and away from breakaway and standstill; `paper` is 0.8–2.2 s as printed — at \
+constant speed the three regressors are collinear and the stroke comes out \
+`identifiable = false`; `A..B` is any interval in seconds after the first sample.
+
+Defaults were chosen from measurements on two independent simulators (docs/estimation.md): \
+L = round(0.03 s / Ts) (30 samples at 1 ms, 117 at 256 µs), least squares. \
+`--solver iv` uses instruments from a smoothed angle (helps at short windows with fine \
+encoders), `--solver rls` is the paper's recursive least squares (λ = 1 gives the batch \
+answer; λ < 1 weights the end of the stroke).
+
+Output: one row per stroke with operation_id, door_id, profile_s, direction, label, J, \
+alpha, beta, their standard errors (block sandwich over blocks of 4L rows), rows, \
+residual_rms (rad, units of Γ2θ), r2, condition (of the column-scaled normal matrix), \
+identifiable, lif_window, sample_period_s, start_s, end_s and `error` for a stroke that \
+cannot be estimated (no motion, too short, singular, non-uniform sampling) — such a stroke \
+is reported, never dropped. Kt is --torque-constant, else dataset.toml's \
+torque_constant, else 1.0 (parameters per unit torque constant).
+
+--truth compares with the dataset's truth.csv: each row gains the true values and the \
+relative errors, and an accuracy table (median and 90th-percentile |relative error| of J, \
+α, β per direction and sample period, and the number of unidentifiable strokes) follows \
+the rows (on stderr for csv/json/jsonl, so that stdout stays machine-readable). Errors are \
+those of J/Kt, α/Kt, β/Kt against truth's J/Ke, …: the estimator's own error, whatever \
+torque constant is given. --summary prints only the accuracy table (on stdout).
+
+  doorwatch estimate rig/ > params.csv
+  doorwatch estimate rig/ --truth --summary
+  doorwatch estimate rig/ --window paper --truth --summary --format table
+  doorwatch estimate ops.jsonl --solver rls --forgetting 0.999 --format jsonl";
 
 /// Arguments of `doorwatch estimate`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+#[command(after_long_help = LONG_HELP)]
+pub struct Args {
+    /// Dataset folder or JSON Lines file.
+    pub dataset: PathBuf,
+    /// Torque constant Kt, N m/A referred to the recorded shaft. Default: the dataset's
+    /// `torque_constant` (dataset.toml), else 1.0.
+    #[arg(long, value_name = "K")]
+    pub torque_constant: Option<f64>,
+    /// Estimation window: `whole` (the moving part of the stroke), `paper` (0.8–2.2 s, as
+    /// printed) or `A..B` (seconds after the first sample) [default: whole].
+    #[arg(long, value_name = "whole|paper|A..B", value_parser = parse_window)]
+    pub window: Option<Window>,
+    /// LIF window L, samples. Default: round(--lif-span / Ts).
+    #[arg(long, value_name = "L")]
+    pub lif_window: Option<usize>,
+    /// LIF window span used when --lif-window is not given, s [default: 0.03].
+    #[arg(long, value_name = "SECONDS")]
+    pub lif_span: Option<f64>,
+    /// Solver: ls (batch least squares), rls (recursive, with --forgetting) or iv
+    /// (instrumental variables) [default: ls].
+    #[arg(long, value_name = "ls|rls|iv", value_parser = parse_solver)]
+    pub solver: Option<Solver>,
+    /// RLS forgetting factor λ per row, in (0, 1] [default: 1].
+    #[arg(long, value_name = "LAMBDA")]
+    pub forgetting: Option<f64>,
+    /// Condition-number bound of `identifiable` [default: 1e4].
+    #[arg(long, value_name = "C")]
+    pub max_condition: Option<f64>,
+    /// Estimation settings from a TOML file (every key optional; the options above
+    /// override it). Keys: torque_constant, window, lif_window, lif_span_s, solver,
+    /// forgetting, motion_threshold, end_zone, speed_span_s, iv_smoothing, max_condition,
+    /// max_jitter, min_rows. `--print-config` shows them with their values.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+    /// Print the effective settings as TOML and exit.
+    #[arg(long)]
+    pub print_config: bool,
+    /// Strokes to estimate: open, close or both.
+    #[arg(long, default_value = "both", value_parser = ["open", "close", "both"])]
+    pub direction: String,
+    /// Compare with truth.csv: add true values and relative errors, print the accuracy
+    /// table.
+    #[arg(long)]
+    pub truth: bool,
+    /// With --truth: print only the accuracy table.
+    #[arg(long, requires = "truth")]
+    pub summary: bool,
+    /// Skip (and report on stderr) operations that cannot be read, instead of stopping.
+    /// Strokes that cannot be estimated are always reported in the `error` column.
+    #[arg(long)]
+    pub skip_bad: bool,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "csv")]
+    pub format: Format,
+}
+
+fn parse_window(s: &str) -> Result<Window, String> {
+    s.parse()
+}
+
+fn parse_solver(s: &str) -> Result<Solver, String> {
+    s.parse()
+}
+
+/// One output row.
+struct Row {
+    operation_id: String,
+    door_id: String,
+    profile_s: f64,
+    direction: Direction,
+    label: Option<String>,
+    result: Result<StrokeEstimate, String>,
+    truth: Option<Truth>,
+}
+
+impl Row {
+    /// Relative errors of J/Kt, α/Kt, β/Kt against truth (J/Ke, …).
+    fn errors(&self, kt: f64) -> Option<[f64; 3]> {
+        let (Ok(e), Some(t)) = (&self.result, &self.truth) else {
+            return None;
+        };
+        let r = |est: f64, tru: f64| (est / kt) / (tru / t.ke) - 1.0;
+        Some([
+            r(e.params.j, t.j),
+            r(e.params.alpha, t.alpha),
+            r(e.params.beta, t.beta),
+        ])
+    }
+}
+
+fn effective_config(args: &Args, info_kt: Option<f64>) -> anyhow::Result<EstimateConfig> {
+    // Priority of Kt: --torque-constant, the --config file's key, dataset.toml, 1.0.
+    let (mut cfg, file_has_kt) = match &args.config {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            let cfg =
+                EstimateConfig::from_toml_str(&text).with_context(|| format!("{}", p.display()))?;
+            let has = text
+                .lines()
+                .any(|l| l.trim_start().starts_with("torque_constant"));
+            (cfg, has)
+        }
+        None => (EstimateConfig::default(), false),
+    };
+    if let Some(k) = args.torque_constant {
+        cfg.torque_constant = k;
+    } else if let (false, Some(k)) = (file_has_kt, info_kt) {
+        cfg.torque_constant = k;
+    }
+    if let Some(w) = args.window {
+        cfg.window = w;
+    }
+    if let Some(l) = args.lif_window {
+        cfg.lif_window = Some(l);
+    }
+    if let Some(s) = args.lif_span {
+        cfg.lif_span_s = s;
+    }
+    if let Some(s) = args.solver {
+        cfg.solver = s;
+    }
+    if let Some(f) = args.forgetting {
+        cfg.forgetting = f;
+    }
+    if let Some(c) = args.max_condition {
+        cfg.max_condition = c;
+    }
+    cfg.check()?;
+    Ok(cfg)
+}
 
 /// Runs `doorwatch estimate`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`doorwatch estimate` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let opts = if args.skip_bad {
+        ReadOptions::skip()
+    } else {
+        ReadOptions::default()
+    };
+    let source = Source::open(&args.dataset, &opts)
+        .with_context(|| format!("cannot open dataset {}", args.dataset.display()))?;
+    let info = source.info()?;
+    let cfg = effective_config(&args, info.torque_constant)?;
+    if args.print_config {
+        print!("{}", cfg.to_toml());
+        return Ok(());
+    }
+    let estimator = Estimator::new(cfg.clone())?;
+    let truth: Option<HashMap<(String, Direction), Truth>> = if args.truth {
+        let rows = source.truth()?.with_context(|| {
+            format!(
+                "--truth: {} has no truth.csv (simulated datasets carry one)",
+                args.dataset.display()
+            )
+        })?;
+        Some(
+            rows.into_iter()
+                .map(|t| ((t.operation_id.clone(), t.direction), t))
+                .collect(),
+        )
+    } else {
+        None
+    };
+    let dirs: Vec<Direction> = match args.direction.as_str() {
+        "open" => vec![Direction::Open],
+        "close" => vec![Direction::Close],
+        _ => Direction::BOTH.to_vec(),
+    };
+    let pb = match source.size_hint() {
+        SizeHint::Operations(n) => progress(n, "estimate"),
+        SizeHint::Bytes(n) => progress(n, "estimate"),
+    };
+    let mut rows: Vec<Row> = Vec::new();
+    let mut problems: Vec<String> = Vec::new();
+    let mut batches = source.batches(&opts, 256)?;
+    while let Some(batch) = batches.next() {
+        let batch = batch?;
+        for s in &batch.skipped {
+            problems.push(format!(
+                "operation {}: {}",
+                s.operation_id.as_deref().unwrap_or("?"),
+                s.error
+            ));
+        }
+        let mut out: Vec<Row> = batch
+            .operations
+            .par_iter()
+            .flat_map_iter(|op| dirs.iter().map(move |&d| (op, d)))
+            .map_init(Scratch::new, |scratch, (op, d)| Row {
+                operation_id: op.operation_id.clone(),
+                door_id: op.door_id.clone(),
+                profile_s: op.profile_s,
+                direction: d,
+                label: op.label.clone(),
+                result: estimator
+                    .estimate(op.strokes.get(d), scratch)
+                    .map_err(|e| e.to_string()),
+                truth: None,
+            })
+            .collect();
+        if let Some(t) = &truth {
+            for r in &mut out {
+                r.truth = t.get(&(r.operation_id.clone(), r.direction)).cloned();
+            }
+        }
+        rows.extend(out);
+        pb.set_position(batches.position());
+    }
+    pb.finish_and_clear();
+    if opts.on_error == OnError::Skip && !problems.is_empty() {
+        eprintln!(
+            "skipped {} operation(s) that could not be read:",
+            problems.len()
+        );
+        for p in &problems {
+            eprintln!("  {p}");
+        }
+    }
+    if truth.is_some() {
+        let missing = rows.iter().filter(|r| r.truth.is_none()).count();
+        if missing > 0 {
+            eprintln!(
+                "warning: {missing} stroke(s) have no row in truth.csv (left out of the accuracy table)"
+            );
+        }
+    }
+    let failed = rows.iter().filter(|r| r.result.is_err()).count();
+    if failed > 0 && !args.summary {
+        eprintln!(
+            "{failed} of {} stroke(s) could not be estimated (see the `error` column)",
+            rows.len()
+        );
+    }
+    let kt = cfg.torque_constant;
+    let stdout = std::io::stdout();
+    let mut w = std::io::BufWriter::new(stdout.lock());
+    let accuracy = truth.as_ref().map(|_| accuracy_table(&rows, kt));
+    if args.summary {
+        if let Some(acc) = &accuracy {
+            write_accuracy(&mut w, acc, args.format, &cfg)?;
+        }
+        w.flush()?;
+        return Ok(());
+    }
+    write_rows(&mut w, &rows, args.format, &cfg, truth.is_some(), &problems)?;
+    w.flush()?;
+    if let Some(acc) = &accuracy {
+        if args.format == Format::Table {
+            writeln!(w)?;
+            write_accuracy(&mut w, acc, Format::Table, &cfg)?;
+            w.flush()?;
+        } else {
+            let stderr = std::io::stderr();
+            let mut e = stderr.lock();
+            write_accuracy(&mut e, acc, Format::Table, &cfg)?;
+        }
+    }
+    if rows.is_empty() {
+        bail!("no strokes to estimate");
+    }
+    Ok(())
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+const COLUMNS: [&str; 23] = [
+    "operation_id",
+    "door_id",
+    "profile_s",
+    "direction",
+    "label",
+    "J",
+    "alpha",
+    "beta",
+    "se_J",
+    "se_alpha",
+    "se_beta",
+    "rows",
+    "residual_rms",
+    "r2",
+    "condition",
+    "identifiable",
+    "lif_window",
+    "sample_period_s",
+    "start_s",
+    "end_s",
+    "solver",
+    "window",
+    "error",
+];
+
+const TRUTH_COLUMNS: [&str; 7] = [
+    "J_true",
+    "alpha_true",
+    "beta_true",
+    "Ke_true",
+    "err_J",
+    "err_alpha",
+    "err_beta",
+];
+
+fn row_json(r: &Row, kt: f64, with_truth: bool) -> serde_json::Value {
+    let mut o = serde_json::json!({
+        "operation_id": r.operation_id,
+        "door_id": r.door_id,
+        "profile_s": r.profile_s,
+        "direction": r.direction,
+        "label": r.label,
+    });
+    if let Some(m) = o.as_object_mut() {
+        match &r.result {
+            Ok(e) => {
+                let d = &e.diagnostics;
+                for (k, v) in [
+                    ("J", e.params.j),
+                    ("alpha", e.params.alpha),
+                    ("beta", e.params.beta),
+                    ("se_J", d.se_j),
+                    ("se_alpha", d.se_alpha),
+                    ("se_beta", d.se_beta),
+                    ("residual_rms", d.residual_rms),
+                    ("r2", d.r2),
+                    ("condition", d.condition),
+                    ("sample_period_s", d.sample_period_s),
+                    ("start_s", d.start_s),
+                    ("end_s", d.end_s),
+                ] {
+                    m.insert(k.into(), serde_json::json!(v));
+                }
+                m.insert("rows".into(), serde_json::json!(d.rows));
+                m.insert("identifiable".into(), serde_json::json!(d.identifiable));
+                m.insert("lif_window".into(), serde_json::json!(d.lif_window));
+                m.insert("solver".into(), serde_json::json!(d.solver));
+                m.insert("window".into(), serde_json::json!(d.window));
+                m.insert("error".into(), serde_json::Value::Null);
+            }
+            Err(msg) => {
+                m.insert("error".into(), serde_json::json!(msg));
+            }
+        }
+        if with_truth {
+            if let Some(t) = &r.truth {
+                m.insert("J_true".into(), serde_json::json!(t.j));
+                m.insert("alpha_true".into(), serde_json::json!(t.alpha));
+                m.insert("beta_true".into(), serde_json::json!(t.beta));
+                m.insert("Ke_true".into(), serde_json::json!(t.ke));
+            }
+            if let Some(e) = r.errors(kt) {
+                m.insert("err_J".into(), serde_json::json!(e[0]));
+                m.insert("err_alpha".into(), serde_json::json!(e[1]));
+                m.insert("err_beta".into(), serde_json::json!(e[2]));
+            }
+        }
+    }
+    o
+}
+
+fn write_rows(
+    w: &mut impl Write,
+    rows: &[Row],
+    format: Format,
+    cfg: &EstimateConfig,
+    with_truth: bool,
+    problems: &[String],
+) -> anyhow::Result<()> {
+    let kt = cfg.torque_constant;
+    match format {
+        Format::Csv => {
+            let mut header: Vec<&str> = COLUMNS.to_vec();
+            if with_truth {
+                header.extend(TRUTH_COLUMNS);
+            }
+            writeln!(w, "{}", header.join(","))?;
+            for r in rows {
+                let mut f: Vec<String> = vec![
+                    csv_field(&r.operation_id),
+                    csv_field(&r.door_id),
+                    r.profile_s.to_string(),
+                    r.direction.to_string(),
+                    csv_field(r.label.as_deref().unwrap_or("")),
+                ];
+                match &r.result {
+                    Ok(e) => {
+                        let d = &e.diagnostics;
+                        f.extend(
+                            [
+                                e.params.j,
+                                e.params.alpha,
+                                e.params.beta,
+                                d.se_j,
+                                d.se_alpha,
+                                d.se_beta,
+                            ]
+                            .map(|v| v.to_string()),
+                        );
+                        f.push(d.rows.to_string());
+                        f.extend([d.residual_rms, d.r2, d.condition].map(|v| v.to_string()));
+                        f.push(d.identifiable.to_string());
+                        f.push(d.lif_window.to_string());
+                        f.extend([d.sample_period_s, d.start_s, d.end_s].map(|v| v.to_string()));
+                        f.push(d.solver.to_string());
+                        f.push(d.window.to_string());
+                        f.push(String::new());
+                    }
+                    Err(msg) => {
+                        f.extend(std::iter::repeat_n(String::new(), 17));
+                        f.push(csv_field(msg));
+                    }
+                }
+                if with_truth {
+                    match &r.truth {
+                        Some(t) => f.extend([t.j, t.alpha, t.beta, t.ke].map(|v| v.to_string())),
+                        None => f.extend(std::iter::repeat_n(String::new(), 4)),
+                    }
+                    match r.errors(kt) {
+                        Some(e) => f.extend(e.map(|v| v.to_string())),
+                        None => f.extend(std::iter::repeat_n(String::new(), 3)),
+                    }
+                }
+                writeln!(w, "{}", f.join(","))?;
+            }
+        }
+        Format::Table => {
+            write!(
+                w,
+                "{:<12} {:<9} {:>4} {:<5} {:>10} {:>10} {:>8} {:>6} {:>8} {:>9} {:>5}",
+                "operation",
+                "door",
+                "O/C",
+                "dir",
+                "J",
+                "alpha",
+                "beta",
+                "rows",
+                "r2",
+                "cond",
+                "ident"
+            )?;
+            if with_truth {
+                write!(w, " {:>7} {:>7} {:>7}", "eJ%", "ealpha%", "ebeta%")?;
+            }
+            writeln!(w)?;
+            for r in rows {
+                write!(
+                    w,
+                    "{:<12} {:<9} {:>4} {:<5} ",
+                    r.operation_id, r.door_id, r.profile_s, r.direction
+                )?;
+                match &r.result {
+                    Ok(e) => {
+                        let d = &e.diagnostics;
+                        write!(
+                            w,
+                            "{:>10.4e} {:>10.4e} {:>8.4} {:>6} {:>8.5} {:>9.2e} {:>5}",
+                            e.params.j,
+                            e.params.alpha,
+                            e.params.beta,
+                            d.rows,
+                            d.r2,
+                            d.condition,
+                            if d.identifiable { "yes" } else { "NO" }
+                        )?;
+                        if with_truth {
+                            if let Some(er) = r.errors(kt) {
+                                write!(
+                                    w,
+                                    " {:>7.3} {:>7.3} {:>7.3}",
+                                    100.0 * er[0],
+                                    100.0 * er[1],
+                                    100.0 * er[2]
+                                )?;
+                            }
+                        }
+                    }
+                    Err(msg) => write!(w, "error: {msg}")?,
+                }
+                writeln!(w)?;
+            }
+            let failed = rows.iter().filter(|r| r.result.is_err()).count();
+            let unid = rows
+                .iter()
+                .filter(|r| matches!(&r.result, Ok(e) if !e.diagnostics.identifiable))
+                .count();
+            writeln!(
+                w,
+                "{} strokes: {} estimated ({} not identifiable), {} failed; Kt = {} N m/A, \
+                 window {}, solver {}",
+                rows.len(),
+                rows.len() - failed,
+                unid,
+                failed,
+                kt,
+                cfg.window,
+                cfg.solver
+            )?;
+        }
+        Format::Json | Format::Jsonl => {
+            let objs: Vec<serde_json::Value> =
+                rows.iter().map(|r| row_json(r, kt, with_truth)).collect();
+            if format == Format::Json {
+                let doc = serde_json::json!({
+                    "config": cfg,
+                    "strokes": objs,
+                    "skipped": problems,
+                });
+                writeln!(w, "{}", serde_json::to_string_pretty(&doc)?)?;
+            } else {
+                for o in objs {
+                    writeln!(w, "{o}")?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// One line of the accuracy table.
+#[derive(Debug, serde::Serialize)]
+struct AccuracyRow {
+    direction: String,
+    sample_period_s: Option<f64>,
+    strokes: usize,
+    estimated: usize,
+    failed: usize,
+    unidentifiable: usize,
+    median_err_j: f64,
+    median_err_alpha: f64,
+    median_err_beta: f64,
+    p90_err_j: f64,
+    p90_err_alpha: f64,
+    p90_err_beta: f64,
+}
+
+/// `q`-quantile of sorted values (linear interpolation, numpy's default); NaN if empty.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+fn accuracy_table(rows: &[Row], kt: f64) -> Vec<AccuracyRow> {
+    // Group by direction and sample period (to the nearest microsecond).
+    let mut groups: Vec<(String, Option<i64>)> = Vec::new();
+    let key_of = |r: &Row| {
+        let ts = match &r.result {
+            Ok(e) => Some((e.diagnostics.sample_period_s * 1e6).round() as i64),
+            Err(_) => None,
+        };
+        (r.direction.to_string(), ts)
+    };
+    for r in rows.iter().filter(|r| r.truth.is_some()) {
+        let k = key_of(r);
+        if !groups.contains(&k) {
+            groups.push(k);
+        }
+    }
+    groups.sort();
+    let mut out = Vec::new();
+    let mut summarise = |name: String, ts: Option<f64>, members: Vec<&Row>| {
+        let mut e: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+        for r in &members {
+            if let Some(er) = r.errors(kt) {
+                for (v, x) in e.iter_mut().zip(er) {
+                    v.push(x.abs());
+                }
+            }
+        }
+        for v in e.iter_mut() {
+            v.sort_by(f64::total_cmp);
+        }
+        out.push(AccuracyRow {
+            direction: name,
+            sample_period_s: ts,
+            strokes: members.len(),
+            estimated: members.iter().filter(|r| r.result.is_ok()).count(),
+            failed: members.iter().filter(|r| r.result.is_err()).count(),
+            unidentifiable: members
+                .iter()
+                .filter(|r| matches!(&r.result, Ok(x) if !x.diagnostics.identifiable))
+                .count(),
+            median_err_j: quantile(&e[0], 0.5),
+            median_err_alpha: quantile(&e[1], 0.5),
+            median_err_beta: quantile(&e[2], 0.5),
+            p90_err_j: quantile(&e[0], 0.9),
+            p90_err_alpha: quantile(&e[1], 0.9),
+            p90_err_beta: quantile(&e[2], 0.9),
+        });
+    };
+    for (dir, ts) in &groups {
+        let members: Vec<&Row> = rows
+            .iter()
+            .filter(|r| r.truth.is_some() && key_of(r) == (dir.clone(), *ts))
+            .collect();
+        summarise(dir.clone(), ts.map(|t| t as f64 * 1e-6), members);
+    }
+    let all: Vec<&Row> = rows.iter().filter(|r| r.truth.is_some()).collect();
+    summarise("all".into(), None, all);
+    out
+}
+
+fn period_label(ts: Option<f64>) -> String {
+    match ts {
+        None => "-".into(),
+        Some(t) if t >= 1e-3 && (t * 1e3).fract().abs() < 1e-9 => format!("{} ms", t * 1e3),
+        Some(t) => format!("{} µs", (t * 1e6).round()),
+    }
+}
+
+fn write_accuracy(
+    w: &mut impl Write,
+    acc: &[AccuracyRow],
+    format: Format,
+    cfg: &EstimateConfig,
+) -> anyhow::Result<()> {
+    match format {
+        Format::Table => {
+            writeln!(
+                w,
+                "accuracy vs truth.csv (|relative error| of J/Kt, α/Kt, β/Kt; window {}, solver {}, {})",
+                cfg.window,
+                cfg.solver,
+                match cfg.lif_window {
+                    Some(l) => format!("L = {l}"),
+                    None => format!("L = {} s / Ts", cfg.lif_span_s),
+                }
+            )?;
+            writeln!(
+                w,
+                "{:<6} {:>7} {:>7} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+                "dir",
+                "Ts",
+                "strokes",
+                "failed",
+                "unid",
+                "J med",
+                "J p90",
+                "α med",
+                "α p90",
+                "β med",
+                "β p90"
+            )?;
+            let pct = |x: f64| {
+                if x.is_finite() {
+                    format!("{:.3}%", 100.0 * x)
+                } else {
+                    "-".into()
+                }
+            };
+            for a in acc {
+                writeln!(
+                    w,
+                    "{:<6} {:>7} {:>7} {:>6} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
+                    a.direction,
+                    period_label(a.sample_period_s),
+                    a.strokes,
+                    a.failed,
+                    a.unidentifiable,
+                    pct(a.median_err_j),
+                    pct(a.p90_err_j),
+                    pct(a.median_err_alpha),
+                    pct(a.p90_err_alpha),
+                    pct(a.median_err_beta),
+                    pct(a.p90_err_beta)
+                )?;
+            }
+        }
+        Format::Csv => {
+            writeln!(
+                w,
+                "direction,sample_period_s,strokes,estimated,failed,unidentifiable,\
+                 median_err_J,p90_err_J,median_err_alpha,p90_err_alpha,median_err_beta,p90_err_beta"
+            )?;
+            for a in acc {
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{},{},{},{},{},{},{}",
+                    a.direction,
+                    a.sample_period_s.map(|t| t.to_string()).unwrap_or_default(),
+                    a.strokes,
+                    a.estimated,
+                    a.failed,
+                    a.unidentifiable,
+                    a.median_err_j,
+                    a.p90_err_j,
+                    a.median_err_alpha,
+                    a.p90_err_alpha,
+                    a.median_err_beta,
+                    a.p90_err_beta
+                )?;
+            }
+        }
+        Format::Json => {
+            let doc = serde_json::json!({ "config": cfg, "accuracy": acc });
+            writeln!(w, "{}", serde_json::to_string_pretty(&doc)?)?;
+        }
+        Format::Jsonl => {
+            for a in acc {
+                writeln!(w, "{}", serde_json::to_string(a)?)?;
+            }
+        }
+    }
+    Ok(())
 }

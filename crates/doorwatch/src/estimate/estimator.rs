@@ -1,0 +1,1059 @@
+use super::rls::Rls;
+use super::window::{motion_segments, time_segment};
+use super::{EstimateConfig, EstimateError, Solver, Window};
+use crate::dataset::{Direction, Operation, Stroke};
+use crate::diagnose::{OperationParams, StrokeParams};
+use crate::signal::lif::{Lif, uniform_period};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Per-block sums of the regression: `M = Σ z φᵀ` (3×3, row-major) then `m = Σ z y`.
+type Block = [f64; 12];
+
+/// `P0 = RLS_P0 · I` of the RLS solver, in column-scaled units (unit column norms).
+const RLS_P0: f64 = 1e12;
+
+/// Caller-owned scratch buffers of [`Estimator::estimate`]. Reuse one per thread: after
+/// the first strokes have grown its buffers, estimation does not allocate.
+#[derive(Debug, Default, Clone)]
+pub struct Scratch {
+    segments: Vec<(usize, usize)>,
+    smooth: Vec<f64>,
+    blocks: Vec<Block>,
+    /// LIF rows of all segments, concatenated: Γ2θ, Γ1θ, Γ0i, and for IV Γ2θs, Γ1θs.
+    rows: [Vec<f64>; 5],
+    /// Work space of the LIF.
+    work: Vec<f64>,
+}
+
+impl Scratch {
+    /// Empty buffers (they grow to the largest stroke seen).
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// Fit diagnostics of one stroke.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// The solver used.
+    pub solver: Solver,
+    /// The window used.
+    pub window: Window,
+    /// The LIF window `L`, samples.
+    pub lif_window: usize,
+    /// The (mean) sample period `Ts`, s.
+    pub sample_period_s: f64,
+    /// Orientation `s = sign(θ_end − θ_start)`: `+1` when the recorded angle increases.
+    pub orientation: f64,
+    /// Peak speed of the stroke in its net direction (centred difference over
+    /// `speed_span_s`), rad/s.
+    pub peak_speed: f64,
+    /// Number of motion segments (or time windows) that gave rows.
+    pub segments: usize,
+    /// Regression rows used.
+    pub rows: usize,
+    /// Time of the first sample in the support of the first row, s after the first sample.
+    pub start_s: f64,
+    /// Time of the last row, s after the first sample.
+    pub end_s: f64,
+    /// RMS of the residual `Γ2 θ − φᵀx`, rad (the units of `Γ2 θ`).
+    pub residual_rms: f64,
+    /// Coefficient of determination of the regression, `1 − RSS/TSS`.
+    pub r2: f64,
+    /// Condition number of the column-scaled normal matrix `D ΦᵀΦ D` (unit diagonal).
+    pub condition: f64,
+    /// Standard error of `J`.
+    pub se_j: f64,
+    /// Standard error of `α`.
+    pub se_alpha: f64,
+    /// Standard error of `β`.
+    pub se_beta: f64,
+    /// `condition ≤ max_condition`: the window excites all three parameters.
+    pub identifiable: bool,
+}
+
+/// The estimate of one stroke: the parameters and how well they are determined.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StrokeEstimate {
+    /// `J`, `α`, `β` (in the oriented frame: `β > 0` opposes motion).
+    pub params: StrokeParams,
+    /// Fit diagnostics.
+    pub diagnostics: Diagnostics,
+}
+
+/// The estimates of both strokes of an operation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OperationEstimate {
+    /// The opening stroke.
+    pub open: StrokeEstimate,
+    /// The closing stroke.
+    pub close: StrokeEstimate,
+}
+
+impl OperationEstimate {
+    /// The six parameters (Table 2 order via [`OperationParams::to_array`]).
+    pub fn params(&self) -> OperationParams {
+        OperationParams {
+            close: self.close.params,
+            open: self.open.params,
+        }
+    }
+
+    /// The estimate of one direction.
+    pub fn get(&self, d: Direction) -> &StrokeEstimate {
+        match d {
+            Direction::Open => &self.open,
+            Direction::Close => &self.close,
+        }
+    }
+
+    /// True when both strokes are identifiable.
+    pub fn identifiable(&self) -> bool {
+        self.open.diagnostics.identifiable && self.close.diagnostics.identifiable
+    }
+}
+
+/// A validated estimation plan: built once from an [`EstimateConfig`], then used for any
+/// number of strokes (it is `Send + Sync`; give each thread its own [`Scratch`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimator {
+    config: EstimateConfig,
+}
+
+/// Sums of one pass over the rows.
+struct Totals {
+    /// `Σ z φᵀ` (= `ΦᵀΦ` for LS and RLS).
+    m: Matrix3<f64>,
+    /// `Σ z y`.
+    my: Vector3<f64>,
+    /// `ΦᵀΦ`.
+    ata: Matrix3<f64>,
+    /// `Φᵀy`.
+    aty: Vector3<f64>,
+    /// Diagonal of `ZᵀZ` (IV).
+    zz: Vector3<f64>,
+    yy: f64,
+    rows: usize,
+    first_k: usize,
+    last_k: usize,
+    segments: usize,
+}
+
+impl Estimator {
+    /// Validates `config` ([`EstimateConfig::check`]) and builds the plan.
+    pub fn new(config: EstimateConfig) -> Result<Self, EstimateError> {
+        config.check()?;
+        Ok(Self { config })
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &EstimateConfig {
+        &self.config
+    }
+
+    /// Estimates `J`, `α`, `β` of one stroke (see the module docs for the method).
+    pub fn estimate(
+        &self,
+        stroke: &Stroke,
+        scratch: &mut Scratch,
+    ) -> Result<StrokeEstimate, EstimateError> {
+        self.estimate_slices(
+            &stroke.time_s,
+            &stroke.current_a,
+            &stroke.angle_rad,
+            scratch,
+        )
+    }
+
+    /// Estimates both strokes of an operation; an error names the stroke.
+    pub fn estimate_operation(
+        &self,
+        op: &Operation,
+        scratch: &mut Scratch,
+    ) -> Result<OperationEstimate, EstimateError> {
+        let one = |d: Direction, scratch: &mut Scratch| {
+            self.estimate(op.strokes.get(d), scratch)
+                .map_err(|e| EstimateError::InStroke {
+                    direction: d,
+                    source: Box::new(e),
+                })
+        };
+        Ok(OperationEstimate {
+            open: one(Direction::Open, scratch)?,
+            close: one(Direction::Close, scratch)?,
+        })
+    }
+
+    /// Estimates from the raw columns: time (s), motor current (A), shaft angle (rad).
+    pub fn estimate_slices(
+        &self,
+        time: &[f64],
+        current: &[f64],
+        angle: &[f64],
+        scratch: &mut Scratch,
+    ) -> Result<StrokeEstimate, EstimateError> {
+        let cfg = &self.config;
+        check_columns(time, current, angle)?;
+        let n = time.len();
+        let ts = uniform_period(time, cfg.max_jitter)?;
+        let l = cfg.lif_window_for(ts);
+        let lif = Lif::new(l, ts)?;
+        let net = angle[n - 1] - angle[0];
+        if net == 0.0 {
+            return Err(EstimateError::NoMotion {
+                net_motion: net,
+                peak_speed: 0.0,
+            });
+        }
+        let s = net.signum();
+        let peak = motion_segments(
+            angle,
+            s,
+            ts,
+            cfg.motion_threshold,
+            cfg.speed_span_s,
+            cfg.end_zone,
+            &mut scratch.segments,
+        );
+        if peak.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(EstimateError::NoMotion {
+                net_motion: net,
+                peak_speed: peak,
+            });
+        }
+        if let Some((a_s, b_s)) = cfg.window.interval() {
+            scratch.segments.clear();
+            scratch.segments.push(time_segment(time, ts, a_s, b_s));
+        }
+        let need = 2 * l + cfg.min_rows;
+        let longest = scratch
+            .segments
+            .iter()
+            .map(|&(a, b)| b - a)
+            .max()
+            .unwrap_or(0);
+        if scratch
+            .segments
+            .iter()
+            .map(|&(a, b)| lif.rows_in(b - a))
+            .sum::<usize>()
+            < cfg.min_rows
+        {
+            return Err(EstimateError::TooShort {
+                window: cfg.window,
+                samples: longest,
+                needed: need,
+                lif_window: l,
+            });
+        }
+        let block_rows = 4 * l;
+        let iv = cfg.solver == Solver::Iv;
+        if iv {
+            let h = ((cfg.iv_smoothing * l as f64 / 2.0).round() as usize).max(1);
+            smooth_angle(angle, h, &mut scratch.smooth);
+        }
+        let tot = accumulate(&lif, angle, current, s, block_rows, iv, scratch);
+        if tot.rows < cfg.min_rows {
+            return Err(EstimateError::TooShort {
+                window: cfg.window,
+                samples: longest,
+                needed: need,
+                lif_window: l,
+            });
+        }
+        self.solve(&lif, ts, s, peak, time, &tot, scratch)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn solve(
+        &self,
+        lif: &Lif,
+        ts: f64,
+        s: f64,
+        peak: f64,
+        time: &[f64],
+        tot: &Totals,
+        scratch: &Scratch,
+    ) -> Result<StrokeEstimate, EstimateError> {
+        let cfg = &self.config;
+        // Column scaling of Φ (unit-diagonal normal matrix).
+        let dphi = inv_sqrt_diag(&tot.ata).ok_or_else(|| EstimateError::Singular {
+            reason: "a regressor is identically zero over the window".into(),
+        })?;
+        let ns = scale(&tot.ata, &dphi, &dphi);
+        let condition = condition_number(&ns);
+        // Solve `A x = b` with `A = D_z M D_φ` scaled.
+        let (dz, a_inv_scaled) = match cfg.solver {
+            Solver::Ls | Solver::Rls => {
+                let inv = ns.cholesky().map(|c| c.inverse()).ok_or_else(|| {
+                    EstimateError::Singular {
+                        reason: format!(
+                            "the normal matrix is not positive definite (condition {condition:.3e})"
+                        ),
+                    }
+                })?;
+                (dphi, inv)
+            }
+            Solver::Iv => {
+                let dz = Vector3::new(
+                    1.0 / tot.zz[0].sqrt(),
+                    1.0 / tot.zz[1].sqrt(),
+                    1.0 / tot.zz[2].sqrt(),
+                );
+                if !dz.iter().all(|v| v.is_finite()) {
+                    return Err(EstimateError::Singular {
+                        reason: "an instrument is identically zero over the window".into(),
+                    });
+                }
+                let ms = scale(&tot.m, &dz, &dphi);
+                let inv = ms.try_inverse().ok_or_else(|| EstimateError::Singular {
+                    reason: "the instrument matrix ZᵀΦ is singular".into(),
+                })?;
+                (dz, inv)
+            }
+        };
+        // A⁻¹ = D_φ (D_z A D_φ)⁻¹ D_z.
+        let a_inv = scale(&a_inv_scaled, &dphi, &dz);
+        let x = match cfg.solver {
+            Solver::Ls | Solver::Iv => a_inv * tot.my,
+            Solver::Rls => {
+                let mut rls = Rls::new(RLS_P0, cfg.forgetting);
+                let [g2, g1, g0, ..] = &scratch.rows;
+                let (c0, c1) = (s * dphi[0], -s * dphi[1]);
+                for j in 0..tot.rows {
+                    rls.update([c0 * g0[j], c1 * g1[j], dphi[2]], s * g2[j]);
+                }
+                let w = rls.estimate();
+                Vector3::new(w[0] * dphi[0], w[1] * dphi[1], w[2] * dphi[2])
+            }
+        };
+        if !x.iter().all(|v| v.is_finite()) {
+            return Err(EstimateError::Singular {
+                reason: format!("the solution is not finite (condition {condition:.3e})"),
+            });
+        }
+        if x[0].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return Err(EstimateError::NotPhysical {
+                b1: x[0],
+                condition,
+            });
+        }
+        let n = tot.rows as f64;
+        let rss = (tot.yy - 2.0 * x.dot(&tot.aty) + (tot.ata * x).dot(&x)).max(0.0);
+        let sy = tot.aty[2];
+        let tss = tot.yy - sy * sy / n;
+        let r2 = if tss > 0.0 {
+            1.0 - rss / tss
+        } else if rss == 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        // Standard errors: block (cluster) sandwich A⁻¹ S A⁻ᵀ over blocks of 4L rows,
+        // longer than the 2L+1-row correlation of overlapping LIF windows.
+        let g = scratch.blocks.len();
+        let cov = if g >= 2 {
+            let mut sm = Matrix3::<f64>::zeros();
+            for b in &scratch.blocks {
+                let mb = Matrix3::from_row_slice(&b[..9]);
+                let gb = Vector3::new(b[9], b[10], b[11]) - mb * x;
+                sm += gb * gb.transpose();
+            }
+            a_inv * sm * a_inv.transpose() * (g as f64 / (g as f64 - 1.0))
+        } else {
+            let inv = scale(
+                &ns.try_inverse().unwrap_or_else(Matrix3::zeros),
+                &dphi,
+                &dphi,
+            );
+            inv * (rss / (n - 3.0).max(1.0))
+        };
+        let kt = cfg.torque_constant;
+        let t2 = lif.gamma0_d();
+        let (b1, a1, c2) = (x[0], x[1], x[2]);
+        let params = StrokeParams {
+            j: kt / b1,
+            alpha: kt * a1 / b1,
+            beta: -kt * c2 / (t2 * b1),
+        };
+        let grads = [
+            Vector3::new(-kt / (b1 * b1), 0.0, 0.0),
+            Vector3::new(-kt * a1 / (b1 * b1), kt / b1, 0.0),
+            Vector3::new(kt * c2 / (t2 * b1 * b1), 0.0, -kt / (t2 * b1)),
+        ];
+        let se = grads.map(|gr| (gr.dot(&(cov * gr))).max(0.0).sqrt());
+        let t0 = time[0];
+        let l = lif.window();
+        let diagnostics = Diagnostics {
+            solver: cfg.solver,
+            window: cfg.window,
+            lif_window: l,
+            sample_period_s: ts,
+            orientation: s,
+            peak_speed: peak,
+            segments: tot.segments,
+            rows: tot.rows,
+            start_s: time[tot.first_k - 2 * l] - t0,
+            end_s: time[tot.last_k] - t0,
+            residual_rms: (rss / n).sqrt(),
+            r2,
+            condition,
+            se_j: se[0],
+            se_alpha: se[1],
+            se_beta: se[2],
+            identifiable: condition <= cfg.max_condition,
+        };
+        let all_finite = [params.j, params.alpha, params.beta]
+            .iter()
+            .chain(&se)
+            .chain(&[diagnostics.residual_rms, r2, condition])
+            .all(|v| v.is_finite());
+        if !all_finite {
+            return Err(EstimateError::Singular {
+                reason: format!("the estimate is not finite (condition {condition:.3e})"),
+            });
+        }
+        Ok(StrokeEstimate {
+            params,
+            diagnostics,
+        })
+    }
+}
+
+/// Checks equal lengths and finite current and angle; names the first bad sample.
+fn check_columns(time: &[f64], current: &[f64], angle: &[f64]) -> Result<(), EstimateError> {
+    let n = time.len();
+    for (name, col) in [("current_a", current), ("angle_rad", angle)] {
+        if col.len() != n {
+            return Err(EstimateError::Input {
+                message: format!(
+                    "column `{name}` has {} samples but `time_s` has {n}",
+                    col.len()
+                ),
+            });
+        }
+        // Branch-free pass first; locate the sample only when one is bad.
+        // `v·0` is NaN exactly when `v` is not finite: a lane-wise sum finds any.
+        let mut acc = [0.0f64; 4];
+        let chunks = col.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for l in 0..4 {
+                acc[l] += c[l] * 0.0;
+            }
+        }
+        let bad = !(acc.iter().sum::<f64>() == 0.0) | rest.iter().any(|v| !v.is_finite());
+        if let Some(k) = col.iter().position(|v| bad && !v.is_finite()) {
+            return Err(EstimateError::Input {
+                message: format!(
+                    "sample {k}: `{name}` is {}, expected a finite number",
+                    col[k]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `1/sqrt(diag(m))`, `None` if a diagonal entry is not positive.
+fn inv_sqrt_diag(m: &Matrix3<f64>) -> Option<Vector3<f64>> {
+    let d = Vector3::new(m[(0, 0)], m[(1, 1)], m[(2, 2)]);
+    if d.iter().all(|&v| v > 0.0 && v.is_finite()) {
+        Some(d.map(|v| 1.0 / v.sqrt()))
+    } else {
+        None
+    }
+}
+
+/// `diag(l) · m · diag(r)`.
+fn scale(m: &Matrix3<f64>, l: &Vector3<f64>, r: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| l[i] * m[(i, j)] * r[j])
+}
+
+/// `λmax/λmin` of a symmetric matrix; infinite when `λmin ≤ 0`.
+fn condition_number(m: &Matrix3<f64>) -> f64 {
+    let ev = m.symmetric_eigenvalues();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &v in ev.iter() {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if lo > 0.0 { hi / lo } else { f64::INFINITY }
+}
+
+/// Centred moving average of the angle over `2h + 1` samples, the window shrinking
+/// symmetrically at the ends; offset by `θ_0` (the LIF outputs of an angle do not depend
+/// on a constant).
+fn smooth_angle(angle: &[f64], h: usize, out: &mut Vec<f64>) {
+    let n = angle.len();
+    out.clear();
+    out.resize(n, 0.0);
+    let a0 = angle[0];
+    let x = |k: usize| angle[k] - a0;
+    if n < 2 * h + 1 {
+        out.copy_from_slice(angle);
+        out.iter_mut().for_each(|v| *v -= a0);
+        return;
+    }
+    // Edges: shrinking symmetric windows.
+    for k in 0..h {
+        let w = k;
+        let s: f64 = (k - w..=k + w).map(x).sum();
+        out[k] = s / (2 * w + 1) as f64;
+        let kk = n - 1 - k;
+        let s: f64 = (kk - w..=kk + w).map(x).sum();
+        out[kk] = s / (2 * w + 1) as f64;
+    }
+    let inv = 1.0 / (2 * h + 1) as f64;
+    let mut s: f64 = (0..=2 * h).map(x).sum();
+    out[h] = s * inv;
+    for (k, o) in out.iter_mut().enumerate().take(n - h).skip(h + 1) {
+        s += x(k + h) - x(k - h - 1);
+        *o = s * inv;
+    }
+}
+
+/// Fills the LIF rows of every segment into `scratch.rows` (one O(1)-per-sample pass),
+/// then sums the normal equations block by block (blocks of `block_rows` rows, lane-wise
+/// so that the sums vectorise). `iv`: also the instruments `z = (Γ2 θs, −Γ1 θs, 1)` of the
+/// smoothed angle in `scratch.smooth`. Oriented: `φ = (s Γ0 i, −s Γ1 θ, 1)`, `y = s Γ2 θ`.
+fn accumulate(
+    lif: &Lif,
+    angle: &[f64],
+    current: &[f64],
+    s: f64,
+    block_rows: usize,
+    iv: bool,
+    scratch: &mut Scratch,
+) -> Totals {
+    let Scratch {
+        segments,
+        smooth,
+        blocks,
+        rows,
+        work,
+    } = scratch;
+    let total: usize = segments.iter().map(|&(a, b)| lif.rows_in(b - a)).sum();
+    let used = if iv { 5 } else { 3 };
+    for v in rows.iter_mut().take(used) {
+        if v.len() < total {
+            v.resize(total, 0.0);
+        }
+    }
+    let (mut first_k, mut last_k, mut nseg, mut at) = (0usize, 0usize, 0usize, 0usize);
+    for &(a, b) in segments.iter() {
+        let n = lif.rows_in(b - a);
+        if n == 0 {
+            continue;
+        }
+        if nseg == 0 {
+            first_k = a + 2 * lif.window();
+        }
+        last_k = b - 1;
+        nseg += 1;
+        let [g2, g1, g0, h2, h1] = rows;
+        let r = at..at + n;
+        if iv {
+            lif.fill_rows_with_reference(
+                angle,
+                current,
+                smooth,
+                a..b,
+                work,
+                [&mut g2[r.clone()], &mut g1[r.clone()], &mut g0[r.clone()]],
+                [&mut h2[r.clone()], &mut h1[r]],
+            );
+        } else {
+            lif.fill_rows(
+                angle,
+                current,
+                a..b,
+                work,
+                &mut g2[r.clone()],
+                &mut g1[r.clone()],
+                &mut g0[r],
+            );
+        }
+        at += n;
+    }
+    blocks.clear();
+    let mut global = [0.0; 20];
+    let [g2, g1, g0, h2, h1] = rows;
+    let mut start = 0;
+    while start < total {
+        let end = (start + block_rows).min(total);
+        let r = start..end;
+        let blk = if iv {
+            let q = iv_sums(
+                &g2[r.clone()],
+                &g1[r.clone()],
+                &g0[r.clone()],
+                &h2[r.clone()],
+                &h1[r],
+            );
+            for (gq, v) in global.iter_mut().zip(&q) {
+                *gq += v;
+            }
+            // M = Σ z φᵀ (rows z1, z2, 1; columns p1, p2, 1), then m = Σ z y.
+            [
+                q[0],
+                -q[1],
+                s * q[2],
+                -q[3],
+                q[4],
+                -s * q[5],
+                s * q[6],
+                -s * q[7],
+                q[19],
+                q[8],
+                -q[9],
+                s * q[10],
+            ]
+        } else {
+            let q = ls_sums(&g2[r.clone()], &g1[r.clone()], &g0[r]);
+            for (gq, v) in global.iter_mut().zip(&q) {
+                *gq += v;
+            }
+            [
+                q[0],
+                -q[1],
+                s * q[2],
+                -q[1],
+                q[3],
+                -s * q[4],
+                s * q[2],
+                -s * q[4],
+                q[9],
+                q[5],
+                -q[6],
+                s * q[7],
+            ]
+        };
+        blocks.push(blk);
+        start = end;
+    }
+    let (m, my) = sum_blocks(blocks);
+    let n = total as f64;
+    let q = &global;
+    let (ata, aty, yy, zz) = if iv {
+        let (s1, s2, sy) = (s * q[6], -s * q[7], s * q[10]);
+        (
+            Matrix3::new(q[11], -q[12], s1, -q[12], q[13], s2, s1, s2, n),
+            Vector3::new(q[14], -q[15], sy),
+            q[16],
+            Vector3::new(q[17], q[18], n),
+        )
+    } else {
+        (m, my, q[8], Vector3::new(q[0], q[3], n))
+    };
+    Totals {
+        m,
+        my,
+        ata,
+        aty,
+        zz,
+        yy,
+        rows: total,
+        first_k,
+        last_k,
+        segments: nseg,
+    }
+}
+
+/// Lane-wise sums of one block of least-squares rows:
+/// `[Σg0², Σg0g1, Σg0, Σg1², Σg1, Σg0g2, Σg1g2, Σg2, Σg2², n]`.
+fn ls_sums(g2: &[f64], g1: &[f64], g0: &[f64]) -> [f64; 10] {
+    let n = g0.len();
+    let (g1, g2) = (&g1[..n], &g2[..n]);
+    let mut a = [[0.0f64; LANES]; 9];
+    let c = n / LANES * LANES;
+    let mut i = 0;
+    while i < c {
+        for l in 0..LANES {
+            let (x, v, y) = (g0[i + l], g1[i + l], g2[i + l]);
+            a[0][l] += x * x;
+            a[1][l] += x * v;
+            a[2][l] += x;
+            a[3][l] += v * v;
+            a[4][l] += v;
+            a[5][l] += x * y;
+            a[6][l] += v * y;
+            a[7][l] += y;
+            a[8][l] += y * y;
+        }
+        i += LANES;
+    }
+    let mut out = [0.0; 10];
+    for (o, lanes) in out.iter_mut().zip(&a) {
+        *o = lanes.iter().sum();
+    }
+    for j in c..n {
+        let (x, v, y) = (g0[j], g1[j], g2[j]);
+        for (o, t) in out
+            .iter_mut()
+            .zip([x * x, x * v, x, v * v, v, x * y, v * y, y, y * y])
+        {
+            *o += t;
+        }
+    }
+    out[9] = n as f64;
+    out
+}
+
+/// Lane-wise sums of one block of instrumental-variable rows: `[Σh2g0, Σh2g1, Σh2,
+/// Σh1g0, Σh1g1, Σh1, Σg0, Σg1, Σh2g2, Σh1g2, Σg2, Σg0², Σg0g1, Σg1², Σg0g2, Σg1g2,
+/// Σg2², Σh2², Σh1², n]`.
+fn iv_sums(g2: &[f64], g1: &[f64], g0: &[f64], h2: &[f64], h1: &[f64]) -> [f64; 20] {
+    let n = g0.len();
+    let (g1, g2, h2, h1) = (&g1[..n], &g2[..n], &h2[..n], &h1[..n]);
+    let terms = |x: f64, v: f64, y: f64, z: f64, w: f64| {
+        [
+            z * x,
+            z * v,
+            z,
+            w * x,
+            w * v,
+            w,
+            x,
+            v,
+            z * y,
+            w * y,
+            y,
+            x * x,
+            x * v,
+            v * v,
+            x * y,
+            v * y,
+            y * y,
+            z * z,
+            w * w,
+        ]
+    };
+    let mut a = [[0.0f64; 2]; 19];
+    let c = n / 2 * 2;
+    let mut i = 0;
+    while i < c {
+        for l in 0..2 {
+            let t = terms(g0[i + l], g1[i + l], g2[i + l], h2[i + l], h1[i + l]);
+            for (al, tv) in a.iter_mut().zip(t) {
+                al[l] += tv;
+            }
+        }
+        i += 2;
+    }
+    let mut out = [0.0; 20];
+    for (o, lanes) in out.iter_mut().zip(&a) {
+        *o = lanes[0] + lanes[1];
+    }
+    for j in c..n {
+        let t = terms(g0[j], g1[j], g2[j], h2[j], h1[j]);
+        for (o, tv) in out.iter_mut().zip(t) {
+            *o += tv;
+        }
+    }
+    out[19] = n as f64;
+    out
+}
+
+/// Independent partial sums per quantity (lets the compiler vectorise the block sums).
+const LANES: usize = 4;
+
+fn sum_blocks(blocks: &[Block]) -> (Matrix3<f64>, Vector3<f64>) {
+    let mut t = [0.0; 12];
+    for b in blocks {
+        for (a, v) in t.iter_mut().zip(b) {
+            *a += v;
+        }
+    }
+    (
+        Matrix3::from_row_slice(&t[..9]),
+        Vector3::new(t[9], t[10], t[11]),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimate::EstimateError;
+    use std::f64::consts::PI;
+
+    /// Noise-free stroke from the model itself: raised-cosine speed ramps (accelerate
+    /// over `ta`, cruise, decelerate over `ta`), standstill before and after, current
+    /// `i = (J θ'' + α θ' + β)/Kt` while moving (0 at standstill).
+    fn model_stroke(ts: f64, v: f64, ta: f64, cruise: f64, p: [f64; 4]) -> Stroke {
+        let [j, alpha, beta, kt] = p;
+        let t1 = 0.2;
+        let tm = 2.0 * ta + cruise;
+        let n = ((t1 + tm + 0.2) / ts) as usize;
+        let ramp = |tau: f64| -> (f64, f64, f64) {
+            // distance, speed, acceleration of the raised-cosine ramp at tau ∈ [0, ta]
+            let x = tau / ta;
+            (
+                v * ta * 0.5 * (x - (PI * x).sin() / PI),
+                v * 0.5 * (1.0 - (PI * x).cos()),
+                v * PI / (2.0 * ta) * (PI * x).sin(),
+            )
+        };
+        let (d_ramp, _, _) = ramp(ta);
+        let mut s = Stroke::default();
+        for k in 0..n {
+            let t = k as f64 * ts;
+            let tt = t - t1;
+            let (th, w, a) = if tt <= 0.0 {
+                (0.0, 0.0, 0.0)
+            } else if tt < ta {
+                ramp(tt)
+            } else if tt < ta + cruise {
+                (d_ramp + v * (tt - ta), v, 0.0)
+            } else if tt < tm {
+                let (d, w, a) = ramp(tm - tt);
+                (2.0 * d_ramp + v * cruise - d, w, -a)
+            } else {
+                (2.0 * d_ramp + v * cruise, 0.0, 0.0)
+            };
+            let i = if w > 0.0 {
+                (j * a + alpha * w + beta) / kt
+            } else {
+                0.0
+            };
+            s.time_s.push(t);
+            s.current_a.push(i);
+            s.voltage_v.push(0.0);
+            s.angle_rad.push(3.0 + th);
+        }
+        s
+    }
+
+    const P: [f64; 4] = [0.0064, 0.005, 1.28, 0.2];
+
+    fn cfg(solver: Solver) -> EstimateConfig {
+        EstimateConfig {
+            torque_constant: P[3],
+            solver,
+            lif_window: Some(40),
+            ..EstimateConfig::default()
+        }
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        ((a - b) / b).abs()
+    }
+
+    #[test]
+    fn rls_with_lambda_one_equals_batch_ls() {
+        let st = model_stroke(1e-3, 40.0, 0.5, 1.0, P);
+        let mut noisy = st.clone();
+        // Deterministic "noise" so that the fit is not exact.
+        for (k, (i, a)) in noisy
+            .current_a
+            .iter_mut()
+            .zip(noisy.angle_rad.iter_mut())
+            .enumerate()
+        {
+            *i += 0.02 * ((k * 7919 % 1000) as f64 / 1000.0 - 0.5);
+            *a = (*a / 1.5e-3).round() * 1.5e-3;
+        }
+        let mut sc = Scratch::new();
+        for s in [&st, &noisy] {
+            let ls = Estimator::new(cfg(Solver::Ls))
+                .unwrap()
+                .estimate(s, &mut sc)
+                .unwrap();
+            let rls = Estimator::new(cfg(Solver::Rls))
+                .unwrap()
+                .estimate(s, &mut sc)
+                .unwrap();
+            for (a, b) in [
+                (rls.params.j, ls.params.j),
+                (rls.params.alpha, ls.params.alpha),
+                (rls.params.beta, ls.params.beta),
+            ] {
+                assert!(rel(a, b) < 1e-7, "RLS {a} vs LS {b}");
+            }
+            assert_eq!(rls.diagnostics.rows, ls.diagnostics.rows);
+        }
+        // Forgetting changes the answer on the noisy stroke (the test can fail).
+        let c = EstimateConfig {
+            forgetting: 0.99,
+            ..cfg(Solver::Rls)
+        };
+        let f = Estimator::new(c)
+            .unwrap()
+            .estimate(&noisy, &mut sc)
+            .unwrap();
+        let ls = Estimator::new(cfg(Solver::Ls))
+            .unwrap()
+            .estimate(&noisy, &mut sc)
+            .unwrap();
+        assert!(rel(f.params.alpha, ls.params.alpha) > 1e-4);
+    }
+
+    #[test]
+    fn orientation_offset_and_torque_constant_do_not_matter() {
+        let st = model_stroke(1e-3, 40.0, 0.5, 1.0, P);
+        let mut sc = Scratch::new();
+        for solver in [Solver::Ls, Solver::Iv] {
+            let e = Estimator::new(cfg(solver)).unwrap();
+            let base = e.estimate(&st, &mut sc).unwrap();
+            let mut flipped = st.clone();
+            flipped.angle_rad.iter_mut().for_each(|a| *a = 250.0 - *a);
+            flipped.current_a.iter_mut().for_each(|i| *i = -*i);
+            let f = e.estimate(&flipped, &mut sc).unwrap();
+            assert_eq!(base.diagnostics.orientation, 1.0);
+            assert_eq!(f.diagnostics.orientation, -1.0);
+            for (a, b) in [
+                (f.params.j, base.params.j),
+                (f.params.alpha, base.params.alpha),
+                (f.params.beta, base.params.beta),
+            ] {
+                assert!(rel(a, b) < 1e-9, "{solver}: {a} vs {b}");
+            }
+            let e2 = Estimator::new(EstimateConfig {
+                torque_constant: 2.0 * P[3],
+                ..cfg(solver)
+            })
+            .unwrap();
+            let d = e2.estimate(&st, &mut sc).unwrap();
+            assert!(rel(d.params.j, 2.0 * base.params.j) < 1e-12);
+            assert!(rel(d.params.beta, 2.0 * base.params.beta) < 1e-12);
+        }
+    }
+
+    #[test]
+    fn bad_strokes_get_typed_errors() {
+        let e = Estimator::new(cfg(Solver::Ls)).unwrap();
+        let mut sc = Scratch::new();
+        let st = model_stroke(1e-3, 40.0, 0.5, 1.0, P);
+        // No motion.
+        let mut still = st.clone();
+        still.angle_rad.iter_mut().for_each(|a| *a = 1.0);
+        assert!(matches!(
+            e.estimate(&still, &mut sc),
+            Err(EstimateError::NoMotion { .. })
+        ));
+        // NaN.
+        let mut nan = st.clone();
+        nan.current_a[77] = f64::NAN;
+        match e.estimate(&nan, &mut sc) {
+            Err(EstimateError::Input { message }) => {
+                assert!(message.contains("sample 77") && message.contains("current_a"))
+            }
+            other => panic!("{other:?}"),
+        }
+        // Lengths.
+        let mut short = st.clone();
+        short.angle_rad.pop();
+        assert!(matches!(
+            e.estimate(&short, &mut sc),
+            Err(EstimateError::Input { .. })
+        ));
+        // A dropped sample.
+        let mut gap = st.clone();
+        gap.time_s.remove(900);
+        gap.current_a.remove(900);
+        gap.angle_rad.remove(900);
+        assert!(matches!(
+            e.estimate(&gap, &mut sc),
+            Err(EstimateError::Sampling(_))
+        ));
+        // Too short for the LIF window.
+        let long = Estimator::new(EstimateConfig {
+            lif_window: Some(2000),
+            ..cfg(Solver::Ls)
+        })
+        .unwrap();
+        assert!(matches!(
+            long.estimate(&st, &mut sc),
+            Err(EstimateError::TooShort { .. })
+        ));
+        // A window past the end of the stroke.
+        let late = Estimator::new(EstimateConfig {
+            window: "10..12".parse().unwrap(),
+            ..cfg(Solver::Ls)
+        })
+        .unwrap();
+        assert!(matches!(
+            late.estimate(&st, &mut sc),
+            Err(EstimateError::TooShort { .. })
+        ));
+        // Zero current everywhere: the regression cannot hold.
+        let mut dead = st.clone();
+        dead.current_a.iter_mut().for_each(|i| *i = 0.0);
+        assert!(e.estimate(&dead, &mut sc).is_err());
+    }
+
+    #[test]
+    fn constant_speed_window_is_not_identifiable() {
+        // Noise-free: exactly collinear regressors (singular or flagged, never confident).
+        let st = model_stroke(1e-3, 40.0, 0.4, 2.2, P);
+        let e = Estimator::new(EstimateConfig {
+            window: Window::Paper,
+            ..cfg(Solver::Ls)
+        })
+        .unwrap();
+        let mut sc = Scratch::new();
+        match e.estimate(&st, &mut sc) {
+            Ok(r) => assert!(!r.diagnostics.identifiable, "{:?}", r.diagnostics),
+            Err(EstimateError::Singular { .. } | EstimateError::NotPhysical { .. }) => {}
+            Err(other) => panic!("unexpected {other}"),
+        }
+        // The whole stroke is identifiable and exact.
+        let w = Estimator::new(cfg(Solver::Ls))
+            .unwrap()
+            .estimate(&st, &mut sc)
+            .unwrap();
+        assert!(w.diagnostics.identifiable, "{:?}", w.diagnostics);
+    }
+
+    #[test]
+    fn a_stroke_that_stops_and_restarts_gives_two_segments() {
+        let a = model_stroke(1e-3, 40.0, 0.4, 0.5, P);
+        let b = model_stroke(1e-3, 30.0, 0.3, 0.6, P);
+        let mut st = a.clone();
+        let (t_end, th_end) = (a.time_s[a.len() - 1], a.angle_rad[a.len() - 1]);
+        for k in 1..b.len() {
+            st.time_s.push(t_end + b.time_s[k]);
+            st.current_a.push(b.current_a[k]);
+            st.voltage_v.push(0.0);
+            st.angle_rad.push(th_end + b.angle_rad[k] - b.angle_rad[0]);
+        }
+        let e = Estimator::new(cfg(Solver::Ls))
+            .unwrap()
+            .estimate(&st, &mut Scratch::new())
+            .unwrap();
+        assert_eq!(e.diagnostics.segments, 2, "{:?}", e.diagnostics);
+        assert!(rel(e.params.j, P[0]) < 1e-4, "J {}", e.params.j);
+        assert!(rel(e.params.alpha, P[1]) < 1e-3, "alpha {}", e.params.alpha);
+        assert!(rel(e.params.beta, P[2]) < 1e-4, "beta {}", e.params.beta);
+    }
+
+    #[test]
+    fn scratch_is_reused_without_growing() {
+        let st = model_stroke(1e-3, 40.0, 0.5, 1.0, P);
+        let mut sc = Scratch::new();
+        for solver in [Solver::Ls, Solver::Iv, Solver::Rls] {
+            let e = Estimator::new(cfg(solver)).unwrap();
+            e.estimate(&st, &mut sc).unwrap();
+            let caps = |sc: &Scratch| {
+                (
+                    sc.segments.capacity(),
+                    sc.smooth.capacity(),
+                    sc.blocks.capacity(),
+                    sc.rows.iter().map(|r| r.capacity()).collect::<Vec<_>>(),
+                )
+            };
+            let ptrs = |sc: &Scratch| {
+                (
+                    sc.smooth.as_ptr(),
+                    sc.blocks.as_ptr(),
+                    sc.rows.iter().map(|r| r.as_ptr()).collect::<Vec<_>>(),
+                )
+            };
+            let (c0, p0) = (caps(&sc), ptrs(&sc));
+            e.estimate(&st, &mut sc).unwrap();
+            assert_eq!(c0, caps(&sc));
+            assert_eq!(p0, ptrs(&sc));
+        }
+    }
+}
