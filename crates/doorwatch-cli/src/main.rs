@@ -4,6 +4,8 @@
 //! (service). Each subcommand lives in its own module under `cmd/`.
 
 mod cmd;
+mod fleet;
+mod report;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

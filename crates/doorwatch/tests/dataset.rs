@@ -1125,3 +1125,463 @@ proptest! {
                         back.voltage_v.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
     }
 }
+
+// =======================================================================================
+// Fleet archives (dataset/archive.rs, dataset/parquet.rs): a folder of datasets as one
+// source, the resumable work stream, and the Parquet layout.
+// =======================================================================================
+
+/// Writes operations `from..from + n` (ids `op-k`) as a dataset folder with truth and
+/// the torque constant `kt`.
+fn write_member(dir: &Path, from: usize, n: usize, kt: Option<f64>) -> Vec<Operation> {
+    let mut w = DatasetWriter::create(dir).unwrap_or_else(|e| panic!("{e}"));
+    if kt.is_some() {
+        w.write_info(&DatasetInfo {
+            torque_constant: kt,
+            source: Some(format!("member {from}")),
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+    }
+    let ops: Vec<Operation> = (from..from + n)
+        .map(|k| op(k, Operation::MIN_SAMPLES + 1))
+        .collect();
+    for o in &ops {
+        w.write_operation(o, Some(&truth_of(o)), None)
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    w.finish().unwrap_or_else(|e| panic!("{e}"));
+    ops
+}
+
+fn write_jsonl(path: &Path, ops: &[Operation]) {
+    let mut w = JsonlWriter::create(path).unwrap_or_else(|e| panic!("{e}"));
+    for o in ops {
+        w.write(o).unwrap_or_else(|e| panic!("{e}"));
+    }
+    w.finish().unwrap_or_else(|e| panic!("{e}"));
+}
+
+/// An archive: `b-day/T01` (a nested folder), `a.jsonl`, `c` (a folder), a README and a
+/// hidden file. Returns the operations in archive (name) order.
+fn write_archive(root: &Path) -> Vec<Operation> {
+    let t01 = write_member(&root.join("b-day/T01"), 0, 5, Some(0.12));
+    let jl: Vec<Operation> = (100..104).map(|k| op(k, Operation::MIN_SAMPLES)).collect();
+    write_jsonl(&root.join("a.jsonl"), &jl);
+    let c = write_member(&root.join("c"), 200, 3, Some(0.12));
+    std::fs::write(root.join("README.txt"), "not a dataset").unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(root.join(".hidden"), "x").unwrap_or_else(|e| panic!("{e}"));
+    std::fs::create_dir_all(root.join("empty")).unwrap_or_else(|e| panic!("{e}"));
+    jl.into_iter().chain(t01).chain(c).collect()
+}
+
+/// Every operation of `src` from `start`, with the cursor after each unit of work.
+fn stream_from(src: &Source, opts: &ReadOptions, start: Cursor) -> (Vec<Operation>, Vec<Cursor>) {
+    let mut r = WorkReader::new(src, opts, start).unwrap_or_else(|e| panic!("{e}"));
+    let parts = r.parts().to_vec();
+    let mut s = WorkScratch::default();
+    let (mut ops, mut cursors) = (Vec::new(), Vec::new());
+    while let Some(w) = r.next_work() {
+        let w = w.unwrap_or_else(|e| panic!("{e}"));
+        read_work(&parts, &w, opts, &mut s, &mut |o| {
+            ops.push(o.unwrap_or_else(|s| panic!("{}", s.error)).clone())
+        })
+        .unwrap_or_else(|e| panic!("{e}"));
+        cursors.push(w.end);
+    }
+    (ops, cursors)
+}
+
+#[test]
+fn archive_reads_its_members_in_name_order_and_lists_what_it_ignores() {
+    let t = Tmp::new("archive");
+    let want = write_archive(&t.0);
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(src.kind(), SourceKind::Archive);
+    let a = src.as_archive().expect("archive");
+    let names: Vec<&str> = a.members().iter().map(|m| m.name()).collect();
+    assert_eq!(names, ["a.jsonl", "b-day/T01", "c"]);
+    let ignored: Vec<String> = a
+        .ignored()
+        .iter()
+        .map(|p| {
+            p.file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        })
+        .collect();
+    assert_eq!(
+        ignored,
+        [".hidden", "README.txt"],
+        "the empty folder holds nothing"
+    );
+    // A JSON Lines member: progress in bytes, over every member.
+    let SizeHint::Bytes(total) = src.size_hint() else {
+        panic!("expected a byte count with a JSON Lines member")
+    };
+    let got = src
+        .read_all(&ReadOptions::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(got.skipped.is_empty());
+    assert_eq!(got.operations.len(), want.len());
+    for (a, b) in got.operations.iter().zip(&want) {
+        assert_bits_eq(a, b);
+    }
+    // The work stream gives the same operations; progress grows to the total.
+    let (ops, cursors) = stream_from(&src, &ReadOptions::default(), Cursor::default());
+    assert_eq!(ops.len(), want.len());
+    let progress: Vec<u64> = cursors.iter().map(|c| src.progress_at(c)).collect();
+    assert!(progress.windows(2).all(|w| w[0] <= w[1]), "{progress:?}");
+    assert_eq!(progress.last().copied(), Some(total));
+    // Only folders: progress in operations.
+    std::fs::remove_file(t.join("a.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(src.size_hint(), SizeHint::Operations(8));
+    // Batches of the archive report their position in operations.
+    let mut b = src
+        .batches(&ReadOptions::default(), 3)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut seen = 0;
+    while let Some(x) = b.next() {
+        seen += x.unwrap_or_else(|e| panic!("{e}")).operations.len();
+        assert_eq!(b.position(), seen as u64);
+    }
+    assert_eq!(seen, 8);
+}
+
+#[test]
+fn a_work_stream_resumed_from_any_cursor_gives_exactly_the_rest() {
+    let t = Tmp::new("resume");
+    let want = write_archive(&t.0);
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let (all, cursors) = stream_from(&src, &ReadOptions::default(), Cursor::default());
+    assert_eq!(all.len(), want.len());
+    // One operation per unit here (no Parquet): after unit k come operations k+1...
+    for (k, c) in cursors.iter().enumerate() {
+        let (rest, _) = stream_from(&src, &ReadOptions::default(), *c);
+        assert_eq!(rest.len(), all.len() - k - 1, "from cursor {c:?}");
+        for (a, b) in rest.iter().zip(&all[k + 1..]) {
+            assert_bits_eq(a, b);
+        }
+    }
+    // A cursor that does not fit the source is refused, with what is wrong.
+    let bad = Cursor {
+        part: 9,
+        ..Cursor::default()
+    };
+    let e = WorkReader::new(&src, &ReadOptions::default(), bad)
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("cannot resume"), "{e}");
+    let bad = Cursor {
+        part: 1,
+        pos: 99,
+        ..Cursor::default()
+    };
+    let e = WorkReader::new(&src, &ReadOptions::default(), bad)
+        .err()
+        .expect("refused");
+    assert!(e.to_string().contains("beyond the end"), "{e}");
+}
+
+#[test]
+fn bad_operations_in_an_archive_are_located_and_skipped_or_stop_the_run() {
+    let t = Tmp::new("archive-bad");
+    write_archive(&t.0);
+    // Line 3 of the JSON Lines member is broken; a stroke file of `c` too.
+    let jl = t.join("a.jsonl");
+    let text = std::fs::read_to_string(&jl).unwrap_or_else(|e| panic!("{e}"));
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[2] = lines[2].replacen("\"door_id\"", "\"dor_id\"", 1);
+    std::fs::write(&jl, lines.join("\n") + "\n").unwrap_or_else(|e| panic!("{e}"));
+    let c = Dataset::open(t.join("c")).unwrap_or_else(|e| panic!("{e}"));
+    set_stroke_line(&c.entries()[1].close, 7, "0.1,x,0,0");
+
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let e = src
+        .read_all(&ReadOptions::default())
+        .expect_err("fail mode stops");
+    assert_at(&e, "a.jsonl", 3, None, "dor_id");
+
+    let skip = ReadOptions::skip();
+    let src = Source::open(&t.0, &skip).unwrap_or_else(|e| panic!("{e}"));
+    let got = src.read_all(&skip).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(got.operations.len(), 12 - 2);
+    assert_eq!(got.skipped.len(), 2, "each bad operation reported once");
+    assert_eq!(got.skipped[0].operation_id.as_deref(), Some("op-102"));
+    assert_at(&got.skipped[0].error, "a.jsonl", 3, None, "dor_id");
+    assert_eq!(got.skipped[1].operation_id.as_deref(), Some("op-201"));
+    assert_at(&got.skipped[1].error, "op-201_close.csv", 7, Some(2), "");
+}
+
+#[test]
+fn archive_settings_truth_and_emptiness_are_checked() {
+    let t = Tmp::new("archive-info");
+    write_member(&t.join("x"), 0, 2, Some(0.12));
+    write_member(&t.join("y"), 10, 2, Some(0.12));
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let info = src.info().unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(info.torque_constant, Some(0.12));
+    let truth = src
+        .truth()
+        .unwrap_or_else(|e| panic!("{e}"))
+        .expect("truth");
+    assert_eq!(truth.len(), 8, "the members' truth rows together");
+    // Another torque constant: the archive has none, and says which members differ.
+    write_member(&t.join("z"), 20, 1, Some(0.5));
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let e = src.info().expect_err("differ");
+    assert!(
+        e.to_string().contains("`x`") && e.to_string().contains("`z`"),
+        "{e}"
+    );
+    // The same operation in two members: truth cannot be matched.
+    write_member(&t.join("w"), 0, 1, Some(0.12));
+    let src = Source::open(&t.0, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+    let e = src.truth().expect_err("ambiguous");
+    assert!(e.to_string().contains("op-0"), "{e}");
+    // A folder without datasets is neither a dataset nor an archive.
+    let empty = Tmp::new("archive-empty");
+    std::fs::write(empty.join("notes.txt"), "x").unwrap_or_else(|e| panic!("{e}"));
+    let e = Source::open(&empty.0, &ReadOptions::default()).expect_err("empty");
+    assert!(e.to_string().contains("no dataset inside"), "{e}");
+    // A member that cannot be opened names itself.
+    std::fs::write(t.join("y/manifest.csv"), "bad header\n").unwrap_or_else(|e| panic!("{e}"));
+    let e = Source::open(&t.0, &ReadOptions::default()).expect_err("bad member");
+    assert!(e.to_string().contains("manifest.csv"), "{e}");
+}
+
+#[cfg(not(feature = "parquet"))]
+#[test]
+fn parquet_without_the_feature_says_how_to_get_it() {
+    let t = Tmp::new("pq-off");
+    std::fs::write(t.join("a.parquet"), b"PAR1").unwrap_or_else(|e| panic!("{e}"));
+    let e = Source::open(t.join("a.parquet"), &ReadOptions::default()).expect_err("off");
+    assert!(e.to_string().contains("--features parquet"), "{e}");
+}
+
+#[cfg(feature = "parquet")]
+mod parquet_archive {
+    use super::*;
+    use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
+    use arrow_schema::{DataType, Field, Schema};
+    use std::sync::Arc;
+
+    fn write_pq(path: &Path, ops: &[Operation], per_group: usize, info: Option<&DatasetInfo>) {
+        let mut w = ParquetWriter::create(
+            path,
+            info,
+            ParquetWriteOptions {
+                operations_per_group: per_group,
+            },
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        for o in ops {
+            w.write(o).unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert_eq!(w.operations(), ops.len());
+        w.finish().unwrap_or_else(|e| panic!("{e}"));
+    }
+
+    #[test]
+    fn parquet_round_trip_is_bit_exact_and_resumable_by_row_group() {
+        let t = Tmp::new("pq");
+        let ops: Vec<Operation> = (0..11).map(|k| op(k, Operation::MIN_SAMPLES + 5)).collect();
+        let info = DatasetInfo {
+            torque_constant: Some(0.2024),
+            source: Some("tests".into()),
+        };
+        let path = t.join("fleet.parquet");
+        write_pq(&path, &ops, 4, Some(&info));
+        let src = Source::open(&path, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(src.kind(), SourceKind::Parquet);
+        assert_eq!(src.size_hint(), SizeHint::Operations(11));
+        assert_eq!(src.info().unwrap_or_else(|e| panic!("{e}")), info);
+        let got = src
+            .read_all(&ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(got.operations.len(), ops.len());
+        for (a, b) in got.operations.iter().zip(&ops) {
+            assert_bits_eq(a, b);
+        }
+        // Row groups of 4 operations: 4 + 4 + 3; a resume from each boundary.
+        let (all, cursors) = stream_from(&src, &ReadOptions::default(), Cursor::default());
+        assert_eq!(cursors.len(), 3);
+        let progress: Vec<u64> = cursors.iter().map(|c| src.progress_at(c)).collect();
+        assert_eq!(progress, [4, 8, 11]);
+        for (k, c) in cursors.iter().enumerate() {
+            let (rest, _) = stream_from(&src, &ReadOptions::default(), *c);
+            assert_eq!(rest.len(), all.len() - [4, 8, 11][k]);
+        }
+        // Parquet → folder → the same bits; and inside an archive.
+        std::fs::create_dir_all(t.join("arch")).unwrap_or_else(|e| panic!("{e}"));
+        std::fs::rename(&path, t.join("arch/b.parquet")).unwrap_or_else(|e| panic!("{e}"));
+        write_jsonl(&t.join("arch/a.jsonl"), &[op(50, Operation::MIN_SAMPLES)]);
+        let src =
+            Source::open(t.join("arch"), &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let got = src
+            .read_all(&ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(got.operations.len(), 12);
+        for (a, b) in got.operations[1..].iter().zip(&ops) {
+            assert_bits_eq(a, b);
+        }
+        let (_, cursors) = stream_from(&src, &ReadOptions::default(), Cursor::default());
+        let SizeHint::Bytes(total) = src.size_hint() else {
+            panic!("bytes with a JSON Lines member")
+        };
+        assert_eq!(src.progress_at(cursors.last().expect("cursor")), total);
+    }
+
+    /// A file written with plain Arrow (as another tool would), one column changed by
+    /// `edit`.
+    fn foreign(
+        path: &Path,
+        rows: &[(&str, &str, f64)],
+        edit: impl Fn(&mut Vec<Field>, &mut Vec<ArrayRef>),
+    ) {
+        let n = rows.len();
+        let s = tricky_stroke(7, Operation::MIN_SAMPLES);
+        let list = |v: &Vec<f64>| -> ArrayRef {
+            let mut b =
+                arrow_array::builder::ListBuilder::new(arrow_array::builder::Float64Builder::new());
+            for _ in 0..n {
+                b.values().append_slice(v);
+                b.append(true);
+            }
+            Arc::new(b.finish())
+        };
+        let mut fields = vec![
+            Field::new("operation_id", DataType::Utf8, false),
+            Field::new("door_id", DataType::Utf8, false),
+            Field::new("direction", DataType::Utf8, false),
+            Field::new("profile_s", DataType::Float64, false),
+            Field::new("label", DataType::Utf8, true),
+        ];
+        let item = || DataType::List(Arc::new(Field::new("item", DataType::Float64, true)));
+        for c in ["time_s", "current_a", "voltage_v", "angle_rad"] {
+            fields.push(Field::new(c, item(), false));
+        }
+        let mut cols: Vec<ArrayRef> = vec![
+            Arc::new(StringArray::from(
+                rows.iter().map(|r| r.0).collect::<Vec<_>>(),
+            )),
+            Arc::new(StringArray::from(vec!["D1"; n])),
+            Arc::new(StringArray::from(
+                rows.iter().map(|r| r.1).collect::<Vec<_>>(),
+            )),
+            Arc::new(Float64Array::from(
+                rows.iter().map(|r| r.2).collect::<Vec<_>>(),
+            )),
+            Arc::new(StringArray::from(vec![None::<&str>; n])),
+            list(&s.time_s),
+            list(&s.current_a),
+            list(&s.voltage_v),
+            list(&s.angle_rad),
+        ];
+        edit(&mut fields, &mut cols);
+        let schema = Arc::new(Schema::new(fields));
+        let batch = RecordBatch::try_new(schema.clone(), cols).unwrap_or_else(|e| panic!("{e}"));
+        let f = std::fs::File::create(path).unwrap_or_else(|e| panic!("{e}"));
+        let mut w =
+            parquet::arrow::ArrowWriter::try_new(f, schema, None).unwrap_or_else(|e| panic!("{e}"));
+        w.write(&batch).unwrap_or_else(|e| panic!("{e}"));
+        w.close().unwrap_or_else(|e| panic!("{e}"));
+    }
+
+    #[test]
+    fn foreign_parquet_files_are_read_or_refused_with_the_reason() {
+        let t = Tmp::new("pq-foreign");
+        let good = [
+            ("1", "open", 3.0),
+            ("1", "close", 3.0),
+            ("2", "close", 2.5),
+            ("2", "open", 2.5),
+        ];
+        // Written by plain Arrow with nullable list items, plus an extra column.
+        let p = t.join("extra.parquet");
+        foreign(&p, &good, |f, c| {
+            f.push(Field::new("train", DataType::Int64, false));
+            c.push(Arc::new(Int64Array::from(vec![7; 4])));
+        });
+        let src = Source::open(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let got = src
+            .read_all(&ReadOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(got.operations.len(), 2, "either stroke order");
+        assert_eq!(got.operations[1].operation_id, "2");
+        let Source::Parquet(q) = &src else {
+            panic!("parquet")
+        };
+        assert_eq!(q.ignored_columns(), ["train"]);
+
+        // A missing column, a wrong type: refused at opening, naming the column.
+        let p = t.join("missing.parquet");
+        foreign(&p, &good, |f, c| {
+            f.remove(3);
+            c.remove(3);
+        });
+        let e = Source::open(&p, &ReadOptions::default()).expect_err("missing");
+        assert!(e.to_string().contains("no column `profile_s`"), "{e}");
+        let p = t.join("type.parquet");
+        foreign(&p, &good, |f, c| {
+            f[3] = Field::new("profile_s", DataType::Int64, false);
+            c[3] = Arc::new(Int64Array::from(vec![3; 4]));
+        });
+        let e = Source::open(&p, &ReadOptions::default()).expect_err("type");
+        assert!(
+            e.to_string()
+                .contains("`profile_s` is Int64, expected Float64"),
+            "{e}"
+        );
+
+        // Rows that do not pair up: located by row, skipped or stopping the reading.
+        let p = t.join("pairs.parquet");
+        let rows = [
+            ("1", "open", 3.0),
+            ("2", "open", 3.0),
+            ("2", "close", 3.0),
+            ("3", "open", 3.0),
+            ("3", "open", 3.0),
+            ("4", "open", 3.0),
+            ("4", "close", 2.5),
+            ("5", "sideways", 3.0),
+            ("5", "close", 3.0),
+            ("6", "open", 4.0),
+            ("6", "close", 4.0),
+        ];
+        foreign(&p, &rows, |_, _| {});
+        let src = Source::open(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let e = src
+            .read_all(&ReadOptions::default())
+            .expect_err("fail mode");
+        assert!(e.to_string().contains("row 1 (operation `1`)"), "{e}");
+        assert!(e.to_string().contains("no partner"), "{e}");
+        let got = src
+            .read_all(&ReadOptions::skip())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let kept: Vec<&str> = got
+            .operations
+            .iter()
+            .map(|o| o.operation_id.as_str())
+            .collect();
+        assert_eq!(kept, ["2", "6"]);
+        let why: Vec<String> = got.skipped.iter().map(|s| s.error.to_string()).collect();
+        let ids: Vec<Option<&str>> = got
+            .skipped
+            .iter()
+            .map(|s| s.operation_id.as_deref())
+            .collect();
+        assert_eq!(
+            ids,
+            [Some("1"), Some("3"), Some("4"), Some("5")],
+            "{why:#?}"
+        );
+        assert!(why[1].contains("both strokes are `open`"), "{}", why[1]);
+        assert!(why[2].contains("`profile_s` differs"), "{}", why[2]);
+        assert!(
+            why[3].contains("row 8") && why[3].contains("`direction`"),
+            "{}",
+            why[3]
+        );
+    }
+}

@@ -2,6 +2,7 @@
 
 mod dataset;
 mod detect;
+mod diagnose;
 mod estimate;
 mod identify;
 mod sim;

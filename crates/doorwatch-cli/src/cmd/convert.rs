@@ -4,7 +4,7 @@ use crate::cmd::common::progress;
 use anyhow::{Context, Result};
 use doorwatch::dataset::{
     Answer, DatasetWriter, JsonlWriter, OnError, ReadOptions, SizeHint, Source, Truth,
-    is_jsonl_path,
+    is_jsonl_path, is_parquet_path,
 };
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -31,8 +31,10 @@ impl From<OnErrorArg> for ReadOptions {
 
 const LONG_HELP: &str = "\
 The output form follows the name given to --to: a name ending in .jsonl or .ndjson is
-written as JSON Lines (one operation per line), anything else as a dataset folder
-(manifest.csv + strokes/*.csv). Floats are written in shortest round-trip form, so a
+written as JSON Lines (one operation per line), a name ending in .parquet as a Parquet
+fleet archive (one row per stroke with list columns, dataset.toml in the file metadata;
+docs/format.md; needs a build with `--features parquet`), anything else as a dataset
+folder (manifest.csv + strokes/*.csv). Floats are written in shortest round-trip form, so a
 conversion in either direction gives back exactly the same numbers, bit for bit.
 
 Folder -> folder also carries truth.csv, answers.csv and dataset.toml. JSON Lines has no
@@ -42,6 +44,7 @@ a temporary name and renamed at the end); a failed conversion leaves nothing beh
 
 Examples:
   doorwatch convert data/rig --to rig.jsonl
+  doorwatch convert data/rig --to rig.parquet
   doorwatch convert export.jsonl --to data/export --on-error skip";
 
 /// Arguments of `doorwatch convert`.
@@ -50,15 +53,15 @@ Examples:
 pub struct Args {
     /// Dataset folder (holding `manifest.csv`) or JSON Lines file to read.
     pub path: PathBuf,
-    /// Output: `NAME.jsonl` / `NAME.ndjson` for JSON Lines, otherwise a dataset folder
-    /// (which must not exist, or be empty).
+    /// Output: `NAME.jsonl` / `NAME.ndjson` for JSON Lines, `NAME.parquet` for a Parquet
+    /// archive, otherwise a dataset folder (which must not exist, or be empty).
     #[arg(long, value_name = "OUT")]
     pub to: PathBuf,
     /// `fail`: stop at the first bad operation and write nothing; `skip`: leave bad
     /// operations out and list each with its error on stderr.
     #[arg(long, value_enum, default_value_t = OnErrorArg::Fail)]
     pub on_error: OnErrorArg,
-    /// Replace an existing JSON Lines output file (folders are never replaced).
+    /// Replace an existing JSON Lines or Parquet output file (folders are never replaced).
     #[arg(long)]
     pub force: bool,
 }
@@ -90,12 +93,23 @@ impl Drop for Cleanup {
 enum Sink {
     Folder(DatasetWriter),
     Jsonl(JsonlWriter<std::io::BufWriter<std::fs::File>>),
+    #[cfg(feature = "parquet")]
+    Parquet(doorwatch::dataset::ParquetWriter),
 }
 
 /// Runs `doorwatch convert`.
 pub fn run(args: Args) -> Result<()> {
     let opts: ReadOptions = args.on_error.into();
-    let to_jsonl = is_jsonl_path(&args.to);
+    let to_parquet = is_parquet_path(&args.to);
+    if to_parquet && !cfg!(feature = "parquet") {
+        anyhow::bail!(
+            "{}: this doorwatch was built without Parquet support: rebuild with \
+             `cargo build --release --features parquet`",
+            args.to.display()
+        );
+    }
+    // A Parquet archive is a single file, replaced like a JSON Lines file.
+    let to_jsonl = is_jsonl_path(&args.to) || to_parquet;
     let same = std::fs::canonicalize(&args.path)
         .ok()
         .is_some_and(|a| std::fs::canonicalize(&args.to).ok().is_some_and(|b| a == b));
@@ -132,7 +146,11 @@ pub fn run(args: Args) -> Result<()> {
     let info = src.info()?;
     let truth = src.truth()?;
     let answers = src.answers()?;
-    let has_info = src.as_folder().is_some_and(|d| d.has_info());
+    // A Parquet file carries dataset.toml in its metadata; an archive its common settings.
+    let has_info = match src.as_folder() {
+        Some(d) => d.has_info(),
+        None => info != Default::default(),
+    };
 
     let partial = partial_path(&args.to);
     let mut cleanup = Cleanup(Some(partial.clone()));
@@ -141,6 +159,18 @@ pub fn run(args: Args) -> Result<()> {
             std::fs::create_dir_all(parent)
                 .with_context(|| format!("{}: cannot create", parent.display()))?;
         }
+        #[cfg(feature = "parquet")]
+        if to_parquet {
+            let w = doorwatch::dataset::ParquetWriter::create(
+                &partial,
+                has_info.then_some(&info),
+                Default::default(),
+            )?;
+            Sink::Parquet(w)
+        } else {
+            Sink::Jsonl(JsonlWriter::create(&partial)?)
+        }
+        #[cfg(not(feature = "parquet"))]
         Sink::Jsonl(JsonlWriter::create(&partial)?)
     } else {
         let mut w = DatasetWriter::create(&partial)?;
@@ -178,6 +208,8 @@ pub fn run(args: Args) -> Result<()> {
         for op in &b.operations {
             match &mut sink {
                 Sink::Jsonl(w) => w.write(op)?,
+                #[cfg(feature = "parquet")]
+                Sink::Parquet(w) => w.write(op)?,
                 Sink::Folder(w) => w.write_operation(
                     op,
                     truth_of.get(&op.operation_id).map(Vec::as_slice),
@@ -193,6 +225,8 @@ pub fn run(args: Args) -> Result<()> {
         Sink::Jsonl(w) => {
             w.finish()?;
         }
+        #[cfg(feature = "parquet")]
+        Sink::Parquet(w) => w.finish()?,
         Sink::Folder(w) => w.finish()?,
     }
     if args.to.exists() {
@@ -211,18 +245,20 @@ pub fn run(args: Args) -> Result<()> {
 
     if to_jsonl {
         let mut left = Vec::new();
+        let form = if to_parquet { "Parquet" } else { "JSON Lines" };
         if truth.is_some() {
             left.push("truth.csv");
         }
         if answers.is_some() {
             left.push("answers.csv");
         }
-        if has_info {
+        if has_info && !to_parquet {
             left.push("dataset.toml");
         }
         if !left.is_empty() {
             eprintln!(
-                "note: JSON Lines holds only the operations; not carried: {}",
+                "note: {form} holds only the operations{}; not carried: {}",
+                if to_parquet { " and dataset.toml" } else { "" },
                 left.join(", ")
             );
         }
@@ -231,7 +267,9 @@ pub fn run(args: Args) -> Result<()> {
         "wrote {written} operation{} to {} ({}){}",
         if written == 1 { "" } else { "s" },
         args.to.display(),
-        if to_jsonl {
+        if to_parquet {
+            "Parquet"
+        } else if to_jsonl {
             "JSON Lines"
         } else {
             "dataset folder"

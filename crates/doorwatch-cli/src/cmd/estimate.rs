@@ -1,8 +1,10 @@
 //! `doorwatch estimate`: J, α, β for every stroke (LIF + least squares).
 
 use super::common::{Format, progress};
+use crate::fleet::{self, Job, Tally};
 use anyhow::{Context, bail};
-use doorwatch::dataset::{Direction, OnError, ReadOptions, SizeHint, Source, Truth};
+use doorwatch::Operation;
+use doorwatch::dataset::{Direction, OnError, ReadOptions, SizeHint, Source, SourceKind, Truth};
 use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver, StrokeEstimate, Window};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -43,7 +45,16 @@ the rows (on stderr for csv/json/jsonl, so that stdout stays machine-readable). 
 those of J/Kt, α/Kt, β/Kt against truth's J/Ke, …: the estimator's own error, whatever \
 torque constant is given. --summary prints only the accuracy table (on stdout).
 
+Fleet archives: DATASET may also be a folder of datasets (dataset folders, .jsonl and \
+.parquet files at any depth; rows then start with a `dataset` column naming the member) or \
+a Parquet archive (docs/format.md). These, and any run with --out FILE, stream: all cores, \
+memory bounded by a few operations per thread, a progress bar with rate and ETA; with \
+--out the rows go to FILE.partial and a journal FILE.journal records checkpoints, so an \
+interrupted run continues with --resume without redoing or doubling any row; FILE appears \
+when the run completes. Streaming runs write csv or jsonl and do not take --truth.
+
   doorwatch estimate rig/ > params.csv
+  doorwatch estimate fleet-archive/ --out params.csv      # Ctrl-C, then: ... --resume
   doorwatch estimate rig/ --truth --summary
   doorwatch estimate rig/ --window paper --truth --summary --format table
   doorwatch estimate ops.jsonl --solver rls --forgetting 0.999 --format jsonl";
@@ -104,6 +115,20 @@ pub struct Args {
     /// Output format.
     #[arg(long, value_enum, default_value = "csv")]
     pub format: Format,
+    /// Write the rows to FILE (csv or jsonl), streaming with bounded memory and a
+    /// journal (FILE.journal) so that an interrupted run can be resumed with --resume.
+    /// Archives (folders of datasets, Parquet files) always stream.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Go on with an interrupted `--out FILE` run: keep the rows it finished, do the rest.
+    #[arg(long, requires = "out")]
+    pub resume: bool,
+    /// Replace an existing --out FILE (or discard an interrupted run of it).
+    #[arg(long, requires = "out", conflicts_with = "resume")]
+    pub force: bool,
+    /// Seconds between checkpoints of the --out journal (0: after every round).
+    #[arg(long, value_name = "SECONDS", default_value_t = 2.0)]
+    pub checkpoint: f64,
 }
 
 fn parse_window(s: &str) -> Result<Window, String> {
@@ -191,13 +216,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let source = Source::open(&args.dataset, &opts)
         .with_context(|| format!("cannot open dataset {}", args.dataset.display()))?;
-    let info = source.info()?;
+    let info = match source.info() {
+        // Archive members that disagree on the torque constant need it given explicitly.
+        Err(_) if args.torque_constant.is_some() && source.as_archive().is_some() => {
+            Default::default()
+        }
+        r => r?,
+    };
     let cfg = effective_config(&args, info.torque_constant)?;
     if args.print_config {
         print!("{}", cfg.to_toml());
         return Ok(());
     }
     let estimator = Estimator::new(cfg.clone())?;
+    let dirs: Vec<Direction> = match args.direction.as_str() {
+        "open" => vec![Direction::Open],
+        "close" => vec![Direction::Close],
+        _ => Direction::BOTH.to_vec(),
+    };
+    let streaming =
+        args.out.is_some() || matches!(source.kind(), SourceKind::Archive | SourceKind::Parquet);
+    if streaming {
+        return run_streaming(&args, &source, &opts, estimator, dirs);
+    }
     let truth: Option<HashMap<(String, Direction), Truth>> = if args.truth {
         let rows = source.truth()?.with_context(|| {
             format!(
@@ -212,11 +253,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
     } else {
         None
-    };
-    let dirs: Vec<Direction> = match args.direction.as_str() {
-        "open" => vec![Direction::Open],
-        "close" => vec![Direction::Close],
-        _ => Direction::BOTH.to_vec(),
     };
     let pb = match source.size_hint() {
         SizeHint::Operations(n) => progress(n, "estimate"),
@@ -308,6 +344,152 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if rows.is_empty() {
+        bail!("no strokes to estimate");
+    }
+    Ok(())
+}
+
+/// `doorwatch estimate` as a fleet job: one row per stroke.
+struct EstimateJob {
+    estimator: Estimator,
+    dirs: Vec<Direction>,
+    format: Format,
+}
+
+impl Job for EstimateJob {
+    type Scratch = Scratch;
+
+    fn scratch(&self) -> Scratch {
+        Scratch::new()
+    }
+
+    fn header(&self, with_dataset: bool) -> String {
+        match self.format {
+            Format::Csv => format!(
+                "{}{}\n",
+                if with_dataset { "dataset," } else { "" },
+                COLUMNS.join(",")
+            ),
+            _ => String::new(),
+        }
+    }
+
+    fn process(
+        &self,
+        op: &Operation,
+        dataset: Option<&str>,
+        scratch: &mut Scratch,
+        out: &mut Vec<u8>,
+    ) -> Tally {
+        let kt = self.estimator.config().torque_constant;
+        let mut t = Tally::default();
+        for &d in &self.dirs {
+            let row = Row {
+                operation_id: op.operation_id.clone(),
+                door_id: op.door_id.clone(),
+                profile_s: op.profile_s,
+                direction: d,
+                label: op.label.clone(),
+                result: self
+                    .estimator
+                    .estimate(op.strokes.get(d), scratch)
+                    .map_err(|e| e.to_string()),
+                truth: None,
+            };
+            t.rows += 1;
+            t.failed += u64::from(row.result.is_err());
+            if self.format == Format::Csv {
+                if let Some(ds) = dataset {
+                    out.extend_from_slice(csv_field(ds).as_bytes());
+                    out.push(b',');
+                }
+                out.extend_from_slice(csv_line(&row, kt, false).as_bytes());
+            } else {
+                let mut o = row_json(&row, kt, false);
+                if let (Some(ds), Some(m)) = (dataset, o.as_object_mut()) {
+                    m.insert("dataset".into(), serde_json::json!(ds));
+                }
+                out.extend_from_slice(o.to_string().as_bytes());
+            }
+            out.push(b'\n');
+        }
+        t
+    }
+
+    fn fingerprint(&self) -> String {
+        format!(
+            "doorwatch {} estimate; format {:?}; directions {:?}; {}",
+            env!("CARGO_PKG_VERSION"),
+            self.format,
+            self.dirs,
+            self.estimator.config().to_toml().trim().replace('\n', "; ")
+        )
+    }
+}
+
+/// Prints what an archive or a Parquet file holds that is not read.
+pub(crate) fn note_unread(source: &Source) {
+    if let Some(a) = source.as_archive() {
+        let n = a.ignored().len();
+        if n > 0 {
+            let shown: Vec<String> = a
+                .ignored()
+                .iter()
+                .take(5)
+                .map(|p| p.display().to_string())
+                .collect();
+            eprintln!(
+                "note: {n} entr{} of the archive {} not a dataset and not read: {}{}",
+                if n == 1 { "y" } else { "ies" },
+                if n == 1 { "is" } else { "are" },
+                shown.join(", "),
+                if n > 5 { ", …" } else { "" }
+            );
+        }
+    }
+}
+
+/// `estimate` over an archive, a Parquet file, or with `--out`: the fleet runner.
+fn run_streaming(
+    args: &Args,
+    source: &Source,
+    opts: &ReadOptions,
+    estimator: Estimator,
+    dirs: Vec<Direction>,
+) -> anyhow::Result<()> {
+    if args.truth {
+        bail!(
+            "--truth works on one dataset in memory and does not stream: drop --out (and \
+             give one dataset folder) to compare with truth.csv"
+        );
+    }
+    if !matches!(args.format, Format::Csv | Format::Jsonl) {
+        bail!(
+            "archives and --out stream their rows: use --format csv or --format jsonl (not {:?})",
+            args.format
+        );
+    }
+    if !(args.checkpoint.is_finite() && args.checkpoint >= 0.0) {
+        bail!(
+            "--checkpoint: expected seconds ≥ 0, found {}",
+            args.checkpoint
+        );
+    }
+    note_unread(source);
+    let job = EstimateJob {
+        estimator,
+        dirs,
+        format: args.format,
+    };
+    let output = fleet::Output {
+        path: args.out.clone(),
+        resume: args.resume,
+        force: args.force,
+        checkpoint: std::time::Duration::from_secs_f64(args.checkpoint),
+    };
+    let summary = fleet::run(source, opts, &job, &output, "estimate")?;
+    fleet::report(&summary, &output, "estimate");
+    if summary.tally.rows == 0 {
         bail!("no strokes to estimate");
     }
     Ok(())
@@ -413,6 +595,56 @@ fn row_json(r: &Row, kt: f64, with_truth: bool) -> serde_json::Value {
     o
 }
 
+/// One CSV line of `r` (without the line end).
+fn csv_line(r: &Row, kt: f64, with_truth: bool) -> String {
+    let mut f: Vec<String> = vec![
+        csv_field(&r.operation_id),
+        csv_field(&r.door_id),
+        r.profile_s.to_string(),
+        r.direction.to_string(),
+        csv_field(r.label.as_deref().unwrap_or("")),
+    ];
+    match &r.result {
+        Ok(e) => {
+            let d = &e.diagnostics;
+            f.extend(
+                [
+                    e.params.j,
+                    e.params.alpha,
+                    e.params.beta,
+                    d.se_j,
+                    d.se_alpha,
+                    d.se_beta,
+                ]
+                .map(|v| v.to_string()),
+            );
+            f.push(d.rows.to_string());
+            f.extend([d.residual_rms, d.r2, d.condition].map(|v| v.to_string()));
+            f.push(d.identifiable.to_string());
+            f.push(d.lif_window.to_string());
+            f.extend([d.sample_period_s, d.start_s, d.end_s].map(|v| v.to_string()));
+            f.push(d.solver.to_string());
+            f.push(d.window.to_string());
+            f.push(String::new());
+        }
+        Err(msg) => {
+            f.extend(std::iter::repeat_n(String::new(), 17));
+            f.push(csv_field(msg));
+        }
+    }
+    if with_truth {
+        match &r.truth {
+            Some(t) => f.extend([t.j, t.alpha, t.beta, t.ke].map(|v| v.to_string())),
+            None => f.extend(std::iter::repeat_n(String::new(), 4)),
+        }
+        match r.errors(kt) {
+            Some(e) => f.extend(e.map(|v| v.to_string())),
+            None => f.extend(std::iter::repeat_n(String::new(), 3)),
+        }
+    }
+    f.join(",")
+}
+
 fn write_rows(
     w: &mut impl Write,
     rows: &[Row],
@@ -430,52 +662,7 @@ fn write_rows(
             }
             writeln!(w, "{}", header.join(","))?;
             for r in rows {
-                let mut f: Vec<String> = vec![
-                    csv_field(&r.operation_id),
-                    csv_field(&r.door_id),
-                    r.profile_s.to_string(),
-                    r.direction.to_string(),
-                    csv_field(r.label.as_deref().unwrap_or("")),
-                ];
-                match &r.result {
-                    Ok(e) => {
-                        let d = &e.diagnostics;
-                        f.extend(
-                            [
-                                e.params.j,
-                                e.params.alpha,
-                                e.params.beta,
-                                d.se_j,
-                                d.se_alpha,
-                                d.se_beta,
-                            ]
-                            .map(|v| v.to_string()),
-                        );
-                        f.push(d.rows.to_string());
-                        f.extend([d.residual_rms, d.r2, d.condition].map(|v| v.to_string()));
-                        f.push(d.identifiable.to_string());
-                        f.push(d.lif_window.to_string());
-                        f.extend([d.sample_period_s, d.start_s, d.end_s].map(|v| v.to_string()));
-                        f.push(d.solver.to_string());
-                        f.push(d.window.to_string());
-                        f.push(String::new());
-                    }
-                    Err(msg) => {
-                        f.extend(std::iter::repeat_n(String::new(), 17));
-                        f.push(csv_field(msg));
-                    }
-                }
-                if with_truth {
-                    match &r.truth {
-                        Some(t) => f.extend([t.j, t.alpha, t.beta, t.ke].map(|v| v.to_string())),
-                        None => f.extend(std::iter::repeat_n(String::new(), 4)),
-                    }
-                    match r.errors(kt) {
-                        Some(e) => f.extend(e.map(|v| v.to_string())),
-                        None => f.extend(std::iter::repeat_n(String::new(), 3)),
-                    }
-                }
-                writeln!(w, "{}", f.join(","))?;
+                writeln!(w, "{}", csv_line(r, kt, with_truth))?;
             }
         }
         Format::Table => {
@@ -518,16 +705,14 @@ fn write_rows(
                             d.condition,
                             if d.identifiable { "yes" } else { "NO" }
                         )?;
-                        if with_truth {
-                            if let Some(er) = r.errors(kt) {
-                                write!(
-                                    w,
-                                    " {:>7.3} {:>7.3} {:>7.3}",
-                                    100.0 * er[0],
-                                    100.0 * er[1],
-                                    100.0 * er[2]
-                                )?;
-                            }
+                        if let Some(er) = r.errors(kt).filter(|_| with_truth) {
+                            write!(
+                                w,
+                                " {:>7.3} {:>7.3} {:>7.3}",
+                                100.0 * er[0],
+                                100.0 * er[1],
+                                100.0 * er[2]
+                            )?;
                         }
                     }
                     Err(msg) => write!(w, "error: {msg}")?,

@@ -3,6 +3,7 @@
 mod dataset;
 mod estimate;
 mod features;
+mod fleet;
 mod help;
 mod pca;
 mod pipeline;

@@ -27,15 +27,20 @@
 //!   `fast-float2` that fills the caller's [`Stroke`] buffers without allocating.
 //! - [`parse_operation_json`] parses one JSON operation (the HTTP body and the JSON Lines
 //!   line), [`JsonlReader`] / [`JsonlWriter`] read and write JSON Lines.
-//! - [`Source`] opens either form, so that every command can take either.
+//! - [`Source`] opens either form, so that every command can take either — and a folder
+//!   of datasets ([`Archive`]) or, with the cargo feature `parquet`, a Parquet fleet
+//!   archive (`ParquetSource`, `ParquetWriter`).
 //!
 //! Every error names the file, the line and the column (field) and what was expected.
 //! With [`OnError::Skip`] a bad operation is skipped and reported in
 //! [`Loaded::skipped`] with its error — counted, never silently dropped.
 
+mod archive;
 mod folder;
 mod jsonl;
 mod manifest;
+#[cfg(feature = "parquet")]
+mod parquet;
 mod source;
 mod stroke_csv;
 mod tables;
@@ -43,9 +48,12 @@ mod text;
 mod types;
 mod writer;
 
+pub use archive::*;
 pub use folder::*;
 pub use jsonl::*;
 pub use manifest::*;
+#[cfg(feature = "parquet")]
+pub use parquet::*;
 pub use source::*;
 pub use stroke_csv::*;
 pub use tables::*;

@@ -1,6 +1,7 @@
 //! [`Source`]: either form of a dataset behind one interface, so that every command can
 //! take a dataset folder or a JSON Lines file.
 
+use super::archive::{Archive, WorkBatches, is_parquet_path, open_parquet_source};
 use super::folder::{Dataset, FolderBatches, Loaded, ReadOptions};
 use super::jsonl::{JsonlBatches, JsonlReader};
 use super::{Answer, DatasetError, DatasetInfo, Truth};
@@ -15,14 +16,20 @@ pub enum SourceKind {
     Folder,
     /// A JSON Lines file.
     Jsonl,
+    /// A folder of datasets ([`Archive`]).
+    Archive,
+    /// A Parquet fleet archive (cargo feature `parquet`).
+    Parquet,
 }
 
 impl SourceKind {
-    /// `"folder"` or `"jsonl"`.
+    /// `"folder"`, `"jsonl"`, `"archive"` or `"parquet"`.
     pub fn as_str(self) -> &'static str {
         match self {
             SourceKind::Folder => "folder",
             SourceKind::Jsonl => "jsonl",
+            SourceKind::Archive => "archive",
+            SourceKind::Parquet => "parquet",
         }
     }
 }
@@ -56,16 +63,30 @@ pub enum Source {
         /// Its length in bytes when opened.
         len: u64,
     },
+    /// A folder of datasets.
+    Archive(Archive),
+    /// A Parquet fleet archive.
+    #[cfg(feature = "parquet")]
+    Parquet(super::ParquetSource),
 }
 
 impl Source {
     /// Opens `path`: a folder (or its `manifest.csv`) as a dataset folder, a `.jsonl` or
     /// `.ndjson` file as JSON Lines. A folder's manifest is read and checked now (see
     /// [`Dataset::open_with`]); a JSON Lines file is only checked to be readable.
+    ///
+    /// A folder without `manifest.csv` that holds datasets opens as an [`Archive`]; a
+    /// `.parquet` file as a Parquet fleet archive (cargo feature `parquet`).
     pub fn open(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Self, DatasetError> {
         let path = path.as_ref();
         if path.is_dir() {
+            if !path.join("manifest.csv").exists() {
+                return Archive::open(path, opts).map(Source::Archive);
+            }
             return Dataset::open_with(path, opts).map(Source::Folder);
+        }
+        if is_parquet_path(path) && path.is_file() {
+            return open_parquet_source(path);
         }
         if path.file_name().is_some_and(|n| n == "manifest.csv") && path.is_file() {
             let dir = path
@@ -93,8 +114,8 @@ impl Source {
             });
         }
         let message = if path.exists() {
-            "expected a dataset folder (holding `manifest.csv`) or a JSON Lines file \
-             (`.jsonl` / `.ndjson`)"
+            "expected a dataset folder (holding `manifest.csv`), a folder of datasets, a \
+             JSON Lines file (`.jsonl` / `.ndjson`) or a Parquet file (`.parquet`)"
         } else {
             "no such file or folder"
         };
@@ -109,6 +130,9 @@ impl Source {
         match self {
             Source::Folder(d) => d.dir(),
             Source::Jsonl { path, .. } => path,
+            Source::Archive(a) => a.dir(),
+            #[cfg(feature = "parquet")]
+            Source::Parquet(p) => p.path(),
         }
     }
 
@@ -117,6 +141,9 @@ impl Source {
         match self {
             Source::Folder(_) => SourceKind::Folder,
             Source::Jsonl { .. } => SourceKind::Jsonl,
+            Source::Archive(_) => SourceKind::Archive,
+            #[cfg(feature = "parquet")]
+            Source::Parquet(_) => SourceKind::Parquet,
         }
     }
 
@@ -125,6 +152,11 @@ impl Source {
         match self {
             Source::Folder(d) => SizeHint::Operations(d.entries().len() as u64),
             Source::Jsonl { len, .. } => SizeHint::Bytes(*len),
+            Source::Archive(a) => a
+                .operations()
+                .map_or_else(|| SizeHint::Bytes(a.bytes()), SizeHint::Operations),
+            #[cfg(feature = "parquet")]
+            Source::Parquet(p) => SizeHint::Operations(p.operations()),
         }
     }
 
@@ -139,6 +171,7 @@ impl Source {
             Source::Jsonl { path, .. } => {
                 Batches::Jsonl(JsonlBatches::new(JsonlReader::open(path)?, opts, size))
             }
+            _ => Batches::Work(WorkBatches::new(self, opts, size)?),
         })
     }
 
@@ -158,6 +191,9 @@ impl Source {
         match self {
             Source::Folder(d) => d.read_info(),
             Source::Jsonl { .. } => Ok(DatasetInfo::default()),
+            Source::Archive(a) => a.info(),
+            #[cfg(feature = "parquet")]
+            Source::Parquet(p) => Ok(p.info().clone()),
         }
     }
 
@@ -165,7 +201,8 @@ impl Source {
     pub fn truth(&self) -> Result<Option<Vec<Truth>>, DatasetError> {
         match self {
             Source::Folder(d) => d.read_truth(),
-            Source::Jsonl { .. } => Ok(None),
+            Source::Archive(a) => a.truth(),
+            _ => Ok(None),
         }
     }
 
@@ -173,7 +210,8 @@ impl Source {
     pub fn answers(&self) -> Result<Option<Vec<Answer>>, DatasetError> {
         match self {
             Source::Folder(d) => d.read_answers(),
-            Source::Jsonl { .. } => Ok(None),
+            Source::Archive(a) => a.answers(),
+            _ => Ok(None),
         }
     }
 
@@ -181,7 +219,15 @@ impl Source {
     pub fn as_folder(&self) -> Option<&Dataset> {
         match self {
             Source::Folder(d) => Some(d),
-            Source::Jsonl { .. } => None,
+            _ => None,
+        }
+    }
+
+    /// The archive, when the source is a folder of datasets.
+    pub fn as_archive(&self) -> Option<&Archive> {
+        match self {
+            Source::Archive(a) => Some(a),
+            _ => None,
         }
     }
 }
@@ -192,6 +238,8 @@ pub enum Batches<'a> {
     Folder(FolderBatches<'a>),
     /// Over a JSON Lines file.
     Jsonl(JsonlBatches<BufReader<File>>),
+    /// Over an archive or a Parquet file.
+    Work(WorkBatches<'a>),
 }
 
 impl Batches<'_> {
@@ -201,6 +249,7 @@ impl Batches<'_> {
         match self {
             Batches::Folder(b) => b.position() as u64,
             Batches::Jsonl(b) => b.bytes_read(),
+            Batches::Work(b) => b.position(),
         }
     }
 }
@@ -212,6 +261,7 @@ impl Iterator for Batches<'_> {
         match self {
             Batches::Folder(b) => b.next(),
             Batches::Jsonl(b) => b.next(),
+            Batches::Work(b) => b.next(),
         }
     }
 }

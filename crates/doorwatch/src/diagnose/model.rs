@@ -1,0 +1,1048 @@
+//! The trained door model: [`TrainConfig::fit`] → [`DoorModel`] → [`Diagnosis`].
+
+use super::classifier::{CentroidModel, ClassifierScratch, Row, SignatureClassifier};
+use super::config::{Method, PaperStrokes, TrainConfig};
+use super::reference::{HealthyRow, Lookup, Reference};
+use super::signature::{Signature, SignatureScratch};
+use super::{DiagnoseError, Diagnoser, Diagnosis, OperationParams, Verdict};
+use crate::dataset::{Direction, Operation};
+use crate::detect::{self, Contributions, PcaModel};
+use crate::estimate::{self, Estimator, OperationEstimate};
+use crate::identify::{FeatureScratch, Identifier, PowerRate};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
+use std::path::Path;
+
+/// The `format` field of a door-model file.
+pub const FORMAT: &str = "doorwatch-door-model";
+/// The model-file version this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The label of healthy operations.
+const NORMAL: &str = "normal";
+/// The class of a fault no method can name.
+const UNKNOWN: &str = "unknown";
+
+/// The paper's identification model: rough-set rules over discretized power-rate angle
+/// features of the fault-only training operations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PaperModel {
+    /// Condition attributes (`A0…` opening stroke, `C0…` closing stroke).
+    pub attributes: Vec<String>,
+    /// Which strokes.
+    pub strokes: PaperStrokes,
+    /// Frozen cuts and rules.
+    pub identifier: Identifier,
+    /// Training objects (fault operations).
+    pub operations: usize,
+    /// Whether the exact reducts were too many and Johnson's greedy reduct was used.
+    pub greedy_fallback: bool,
+}
+
+/// A training operation left out, with the reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SkippedOperation {
+    /// The operation.
+    pub operation_id: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// What training saw and did.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Operations given.
+    pub operations: usize,
+    /// Operations without a label (not used).
+    pub unlabelled: usize,
+    /// Operations used per label (`normal` first), after the skips.
+    pub classes: Vec<(String, usize)>,
+    /// The settings with a reference of their own, s.
+    pub settings: Vec<f64>,
+    /// Operations left out, with the reasons.
+    pub skipped: Vec<SkippedOperation>,
+    /// Other remarks (classes too small to train, fallbacks).
+    pub notes: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelFile {
+    format: String,
+    format_version: u32,
+    created_by: String,
+    config: TrainConfig,
+    /// `normal` then the trained fault classes.
+    classes: Vec<String>,
+    reference: Reference,
+    pca: PcaModel,
+    signature: Option<SignatureClassifier>,
+    centroid: Option<CentroidModel>,
+    paper: Option<PaperModel>,
+    training: TrainingSummary,
+}
+
+/// The class one identification method gives a detected fault.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodOutcome {
+    /// The method.
+    pub method: Method,
+    /// A trained fault class or `unknown`.
+    pub class: String,
+    /// Rules or distances behind the answer (readable text).
+    pub rules: Vec<String>,
+    /// Why the method could not decide, if so.
+    pub remark: Option<String>,
+}
+
+/// Caller-owned buffers of [`DoorModel::diagnose_with`]: reuse one per thread and the
+/// hot path does not allocate once the buffers have grown.
+#[derive(Debug, Clone, Default)]
+pub struct Scratch {
+    est: estimate::Scratch,
+    pca: detect::Scratch,
+    contrib: Contributions,
+    sig: SignatureScratch,
+    bands: Vec<f64>,
+    features: Vec<f64>,
+    cls: ClassifierScratch,
+    per_class: Vec<(f64, f64)>,
+    power: FeatureScratch,
+    paper_row: Vec<f64>,
+}
+
+impl Scratch {
+    /// Empty buffers.
+    pub fn new() -> Self {
+        Self::default()
+    }
+}
+
+/// A trained diagnosis model: everything needed to diagnose an operation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DoorModel {
+    file: ModelFile,
+    estimator: Estimator,
+    signature: Signature,
+    power_rate: PowerRate,
+}
+
+/// The result of stage 1 and the offsets, for one operation.
+struct Prepared {
+    est: OperationEstimate,
+    lookup: Lookup,
+    offsets: [f64; 6],
+}
+
+fn train_err(message: impl Into<String>) -> DiagnoseError {
+    DiagnoseError::Train {
+        message: message.into(),
+    }
+}
+
+/// The label of a training operation; `None` when missing or blank.
+fn label_of(op: &Operation) -> Option<&str> {
+    op.label.as_deref().filter(|l| !l.trim().is_empty())
+}
+
+/// Per training operation: the estimate (or why not), residual bands, paper features.
+struct TrainItem {
+    est: Result<OperationEstimate, String>,
+    bands: Option<Vec<f64>>,
+    paper: Option<Vec<f64>>,
+    note: Option<String>,
+}
+
+impl TrainConfig {
+    /// Trains a model on labelled operations (labels from [`Operation::label`]:
+    /// `normal`, a fault name, or `None` = not used). See the [module docs](super).
+    pub fn fit(&self, ops: &[Operation]) -> Result<DoorModel, DiagnoseError> {
+        self.fit_with_progress(ops, &|_| {})
+    }
+
+    /// [`fit`](Self::fit), calling `progress(k)` after every `k` operations estimated
+    /// (from several threads).
+    pub fn fit_with_progress(
+        &self,
+        ops: &[Operation],
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<DoorModel, DiagnoseError> {
+        self.check()?;
+        let mut config = self.clone();
+        config.paper.features.torque_constant = config.estimate.torque_constant;
+        let estimator = Estimator::new(config.estimate.clone())?;
+        let signature = Signature::new(config.signature.clone())?;
+        let power_rate = PowerRate::new(config.paper.features.clone())?;
+        let kt = config.estimate.torque_constant;
+        let use_sig = config.classifier.signature;
+
+        // Stage 1 and the raw features, in parallel.
+        let items: Vec<TrainItem> = ops
+            .par_iter()
+            .map_init(Scratch::new, |s, op| {
+                let label = label_of(op);
+                let item = if label.is_none() {
+                    TrainItem {
+                        est: Err("no label".into()),
+                        bands: None,
+                        paper: None,
+                        note: None,
+                    }
+                } else {
+                    let est = estimate_checked(&estimator, op, &mut s.est, true);
+                    let mut note = None;
+                    let bands = match (&est, use_sig) {
+                        (Ok(e), true) => match raw_bands(&signature, op, e, kt, s) {
+                            Ok(()) => Some(s.bands.clone()),
+                            Err(err) => {
+                                note = Some(format!("{}: {err}", op.operation_id));
+                                None
+                            }
+                        },
+                        _ => None,
+                    };
+                    let paper = match (&est, label) {
+                        (Ok(_), Some(l)) if l != NORMAL => {
+                            match paper_features(&power_rate, config.paper.strokes, op, s) {
+                                Ok(()) => Some(s.paper_row.clone()),
+                                Err(err) => {
+                                    note =
+                                        Some(format!("{}: paper features: {err}", op.operation_id));
+                                    None
+                                }
+                            }
+                        }
+                        _ => None,
+                    };
+                    TrainItem {
+                        est,
+                        bands,
+                        paper,
+                        note,
+                    }
+                };
+                progress(1);
+                item
+            })
+            .collect();
+
+        let mut summary = TrainingSummary {
+            operations: ops.len(),
+            ..TrainingSummary::default()
+        };
+        for (op, it) in ops.iter().zip(&items) {
+            match (label_of(op), &it.est) {
+                (None, _) => summary.unlabelled += 1,
+                (Some(_), Err(reason)) => summary.skipped.push(SkippedOperation {
+                    operation_id: op.operation_id.clone(),
+                    reason: reason.clone(),
+                }),
+                _ => {}
+            }
+            if let Some(n) = &it.note {
+                summary.notes.push(n.clone());
+            }
+        }
+        let good: Vec<(usize, &str, &OperationEstimate)> = ops
+            .iter()
+            .zip(&items)
+            .enumerate()
+            .filter_map(|(k, (op, it))| Some((k, label_of(op)?, it.est.as_ref().ok()?)))
+            .collect();
+        let mut labels: Vec<&str> = good.iter().map(|g| g.1).collect();
+        labels.sort_unstable();
+        labels.dedup();
+        // `normal`, then the paper's F(1) roller and F(2) nut, then the others.
+        labels.sort_by_key(|l| match *l {
+            NORMAL => 0,
+            "roller" => 1,
+            "nut" => 2,
+            _ => 3,
+        });
+        for l in &labels {
+            summary
+                .classes
+                .push((l.to_string(), good.iter().filter(|g| g.1 == *l).count()));
+        }
+
+        // Healthy reference and offsets.
+        let healthy: Vec<&(usize, &str, &OperationEstimate)> =
+            good.iter().filter(|g| g.1 == NORMAL).collect();
+        const MIN_HEALTHY: usize = 10;
+        if healthy.len() < MIN_HEALTHY {
+            return Err(train_err(format!(
+                "{} healthy (`normal`) operations could be estimated; at least {MIN_HEALTHY} \
+                 are needed for the reference and the PCA limits ({} operations given, {} \
+                 unlabelled, {} skipped)",
+                healthy.len(),
+                ops.len(),
+                summary.unlabelled,
+                summary.skipped.len()
+            )));
+        }
+        let nbands = 2 * signature.len();
+        let hrows: Vec<HealthyRow<'_>> = healthy
+            .iter()
+            .map(|(k, _, e)| HealthyRow {
+                profile_s: ops[*k].profile_s,
+                params: e.params().to_array(),
+                bands: items[*k].bands.as_deref(),
+            })
+            .collect();
+        let reference = Reference::fit(config.reference, config.min_setting_size, &hrows, nbands);
+        summary.settings = reference.trained_settings();
+        let prepared: Vec<(usize, &str, Lookup, [f64; 6])> = good
+            .iter()
+            .map(|(k, l, e)| {
+                let lk = reference.lookup(ops[*k].profile_s);
+                (*k, *l, lk, reference.offsets(lk, &e.params().to_array()))
+            })
+            .collect();
+
+        // Stage 2: PCA on the healthy offsets.
+        let hoff: Vec<[f64; 6]> = prepared
+            .iter()
+            .filter(|p| p.1 == NORMAL)
+            .map(|p| p.3)
+            .collect();
+        let pca = match config.pca.fit(hoff.as_flattened(), &OperationParams::NAMES) {
+            Err(detect::DetectError::Components { message })
+                if matches!(config.pca.components, detect::Components::Cpv(_)) =>
+            {
+                // Nearly uncorrelated offsets: the cumulative-variance rule asks for all
+                // six components, but SPE needs a residual subspace. Keep five.
+                summary.notes.push(format!(
+                    "PCA: {message}; {} kept instead (`fixed:5`)",
+                    "5 components"
+                ));
+                let mut c = config.pca.clone();
+                c.components = detect::Components::Fixed(OperationParams::NAMES.len() - 1);
+                c.fit(hoff.as_flattened(), &OperationParams::NAMES)?
+            }
+            other => other?,
+        };
+
+        // Fault classes.
+        let mut classes = vec![NORMAL.to_string()];
+        for (l, n) in &summary.classes {
+            if l == NORMAL {
+                continue;
+            }
+            if *n >= config.classifier.min_class_size {
+                classes.push(l.clone());
+            } else {
+                summary.notes.push(format!(
+                    "class `{l}` has {n} usable operation(s), fewer than {}: not trained \
+                     (its faults will be `unknown`)",
+                    config.classifier.min_class_size
+                ));
+            }
+        }
+        let trained = |l: &str| classes.iter().skip(1).any(|c| c == l);
+
+        // Stage 3a: the signature classifier.
+        let mut names: Vec<String> = Vec::new();
+        if config.classifier.offsets {
+            names.extend(OperationParams::NAMES.iter().map(|s| s.to_string()));
+        }
+        if use_sig {
+            for (stroke, suffix) in [("close", "c"), ("open", "o")] {
+                let _ = stroke;
+                names.extend(
+                    signature
+                        .band_names()
+                        .into_iter()
+                        .map(|n| format!("{n}_{suffix}")),
+                );
+            }
+        }
+        let feats: Vec<Option<Vec<f64>>> = prepared
+            .iter()
+            .map(|(k, _, lk, off)| {
+                let mut out = Vec::new();
+                features_into(
+                    &config,
+                    &reference,
+                    *lk,
+                    off,
+                    items[*k].bands.as_deref(),
+                    &mut out,
+                )
+                .then_some(out)
+            })
+            .collect();
+        let hr: Vec<Row<'_>> = prepared
+            .iter()
+            .zip(&feats)
+            .filter(|(p, _)| p.1 == NORMAL)
+            .filter_map(|(p, f)| {
+                Some(Row {
+                    setting: reference.spread_index(p.2),
+                    z: f.as_deref()?,
+                })
+            })
+            .collect();
+        let fr: Vec<(&str, Row<'_>)> = prepared
+            .iter()
+            .zip(&feats)
+            .filter(|(p, _)| trained(p.1))
+            .filter_map(|(p, f)| {
+                Some((
+                    p.1,
+                    Row {
+                        setting: reference.spread_index(p.2),
+                        z: f.as_deref()?,
+                    },
+                ))
+            })
+            .collect();
+        let signature_model = if classes.len() > 1 {
+            Some(SignatureClassifier::fit(
+                &config.classifier,
+                names,
+                &summary.settings,
+                &hr,
+                &fr,
+            )?)
+        } else {
+            summary
+                .notes
+                .push("no fault class to train: every detected fault will be `unknown`".into());
+            None
+        };
+
+        // Stage 3b: the centroid baseline.
+        let cf: Vec<(&str, [f64; 6])> = prepared
+            .iter()
+            .filter(|p| trained(p.1))
+            .map(|p| (p.1, p.3))
+            .collect();
+        let centroid = if classes.len() > 1 {
+            Some(CentroidModel::fit(
+                &hoff,
+                &cf,
+                config.classifier.min_class_size,
+            )?)
+        } else {
+            None
+        };
+
+        // Stage 3c: the paper's rough-set rules on the fault-only operations.
+        let pr: Vec<(&str, &Vec<f64>)> = prepared
+            .iter()
+            .filter(|p| trained(p.1))
+            .filter_map(|p| Some((p.1, items[p.0].paper.as_ref()?)))
+            .collect();
+        let paper = if classes.len() > 1 && !pr.is_empty() {
+            let attrs = paper_attributes(&power_rate, config.paper.strokes);
+            let rows: Vec<Vec<f64>> = pr.iter().map(|(_, r)| (*r).clone()).collect();
+            let labs: Vec<String> = pr.iter().map(|(l, _)| l.to_string()).collect();
+            let mut greedy = false;
+            let id = match config.paper.identifier.fit(&attrs, &rows, &labs) {
+                Ok(id) => id,
+                Err(crate::identify::IdentifyError::TooLarge { .. }) => {
+                    greedy = true;
+                    let mut c = config.paper.identifier.clone();
+                    c.roughset.reducts = crate::identify::ReductChoice::Greedy;
+                    summary
+                        .notes
+                        .push("paper: too many exact reducts; Johnson's greedy reduct used".into());
+                    c.fit(&attrs, &rows, &labs)?
+                }
+                Err(e) => return Err(e.into()),
+            };
+            Some(PaperModel {
+                attributes: attrs,
+                strokes: config.paper.strokes,
+                identifier: id,
+                operations: rows.len(),
+                greedy_fallback: greedy,
+            })
+        } else {
+            None
+        };
+
+        let file = ModelFile {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            created_by: format!("doorwatch {}", env!("CARGO_PKG_VERSION")),
+            config,
+            classes,
+            reference,
+            pca,
+            signature: signature_model,
+            centroid,
+            paper,
+            training: summary,
+        };
+        DoorModel::from_file(file, None)
+    }
+}
+
+/// Estimates both strokes; an unidentifiable stroke is an error with its reason. With
+/// `full`, every rule of the format is checked first ([`Operation::validate`]);
+/// otherwise (the hot path) only what the diagnosis uses: the estimator checks the
+/// time, current and angle columns itself.
+fn estimate_checked(
+    estimator: &Estimator,
+    op: &Operation,
+    s: &mut estimate::Scratch,
+    full: bool,
+) -> Result<OperationEstimate, String> {
+    if full {
+        op.validate()?;
+    } else if !(op.profile_s.is_finite() && op.profile_s > 0.0) {
+        return Err(format!(
+            "`profile_s` is {}, expected a positive number of seconds",
+            op.profile_s
+        ));
+    }
+    let e = estimator
+        .estimate_operation(op, s)
+        .map_err(|e| e.to_string())?;
+    for d in Direction::BOTH {
+        let g = &e.get(d).diagnostics;
+        if !g.identifiable {
+            return Err(format!(
+                "{d} stroke: the parameters are not identifiable from its estimation window \
+                 (condition number {:.3e} above the bound {:.1e})",
+                g.condition,
+                estimator.config().max_condition
+            ));
+        }
+    }
+    Ok(e)
+}
+
+/// Raw residual band amplitudes of both strokes (closing, then opening) into `s.bands`.
+fn raw_bands(
+    sig: &Signature,
+    op: &Operation,
+    e: &OperationEstimate,
+    kt: f64,
+    s: &mut Scratch,
+) -> Result<(), DiagnoseError> {
+    let nb = sig.len();
+    s.bands.clear();
+    s.bands.resize(2 * nb, 0.0);
+    for (k, d) in [Direction::Close, Direction::Open].into_iter().enumerate() {
+        let (head, tail) = s.bands.split_at_mut(nb);
+        let out = if k == 0 { head } else { tail };
+        sig.compute_into(op.strokes.get(d), e.get(d), kt, &mut s.sig, out)
+            .map_err(|err| DiagnoseError::Signature {
+                message: format!("{d} stroke: {err}"),
+            })?;
+    }
+    Ok(())
+}
+
+/// The feature vector of the `signature` classifier into `out`; `false` when the
+/// signature is used but its bands are missing.
+fn features_into(
+    config: &TrainConfig,
+    reference: &Reference,
+    lk: Lookup,
+    offsets: &[f64; 6],
+    bands: Option<&[f64]>,
+    out: &mut Vec<f64>,
+) -> bool {
+    out.clear();
+    if config.classifier.offsets {
+        out.extend_from_slice(offsets);
+    }
+    if config.classifier.signature {
+        let Some(b) = bands else {
+            return false;
+        };
+        for (k, a) in b.iter().enumerate() {
+            let d = a * a - reference.band_power(lk, k);
+            out.push(d.signum() * d.abs().sqrt());
+        }
+    }
+    true
+}
+
+fn paper_attributes(pr: &PowerRate, strokes: PaperStrokes) -> Vec<String> {
+    let d = pr.len();
+    let open = (0..d).map(|b| format!("A{b}"));
+    let close = (0..d).map(|b| format!("C{b}"));
+    match strokes {
+        PaperStrokes::Open => open.collect(),
+        PaperStrokes::Close => close.collect(),
+        PaperStrokes::Both => open.chain(close).collect(),
+    }
+}
+
+/// The paper's power-rate angle features of the chosen strokes into `s.paper_row`.
+fn paper_features(
+    pr: &PowerRate,
+    strokes: PaperStrokes,
+    op: &Operation,
+    s: &mut Scratch,
+) -> Result<(), crate::identify::IdentifyError> {
+    let d = pr.len();
+    let dirs: &[Direction] = match strokes {
+        PaperStrokes::Open => &[Direction::Open],
+        PaperStrokes::Close => &[Direction::Close],
+        PaperStrokes::Both => &[Direction::Open, Direction::Close],
+    };
+    s.paper_row.clear();
+    s.paper_row.resize(d * dirs.len(), 0.0);
+    for (k, dir) in dirs.iter().enumerate() {
+        let out = &mut s.paper_row[k * d..(k + 1) * d];
+        pr.compute_into(op.strokes.get(*dir), &mut s.power, out)?;
+    }
+    Ok(())
+}
+
+impl DoorModel {
+    fn from_file(file: ModelFile, path: Option<&Path>) -> Result<Self, DiagnoseError> {
+        let bad = |message: String| DiagnoseError::Model {
+            path: path.map(Path::to_path_buf),
+            message,
+        };
+        file.config
+            .check()
+            .map_err(|e| bad(format!("its settings are invalid: {e}")))?;
+        let estimator = Estimator::new(file.config.estimate.clone())?;
+        let signature = Signature::new(file.config.signature.clone())?;
+        let power_rate = PowerRate::new(file.config.paper.features.clone())?;
+        if file.pca.input_variables() != OperationParams::NAMES {
+            return Err(bad(format!(
+                "its PCA model monitors {:?}, expected the six offsets {:?}",
+                file.pca.input_variables(),
+                OperationParams::NAMES
+            )));
+        }
+        if file.classes.first().map(String::as_str) != Some(NORMAL) {
+            return Err(bad("its class list does not start with `normal`".into()));
+        }
+        let nbands = 2 * signature.len();
+        for r in file
+            .reference
+            .settings
+            .iter()
+            .chain(std::iter::once(&file.reference.pooled))
+        {
+            if r.band_power.len() != nbands || r.params.iter().any(|v| !(v.is_finite() && *v > 0.0))
+            {
+                return Err(bad(
+                    "its healthy reference does not match its settings (band count or \
+                     non-positive parameters)"
+                        .into(),
+                ));
+            }
+        }
+        if let Some(c) = &file.signature {
+            let want = 6 * usize::from(file.config.classifier.offsets)
+                + nbands * usize::from(file.config.classifier.signature);
+            if c.features().len() != want {
+                return Err(bad(format!(
+                    "its classifier has {} features, its settings imply {want}",
+                    c.features().len()
+                )));
+            }
+            if c.spreads().len() != file.reference.settings.len() {
+                return Err(bad(
+                    "its classifier and its reference disagree on the trained settings".into(),
+                ));
+            }
+        }
+        Ok(Self {
+            file,
+            estimator,
+            signature,
+            power_rate,
+        })
+    }
+
+    /// Reads a model from its JSON text. A file of another format or format version is
+    /// refused with a message that says what to do.
+    pub fn from_json(text: &str) -> Result<Self, DiagnoseError> {
+        Self::from_json_at(text, None)
+    }
+
+    fn from_json_at(text: &str, path: Option<&Path>) -> Result<Self, DiagnoseError> {
+        let bad = |message: String| DiagnoseError::Model {
+            path: path.map(Path::to_path_buf),
+            message,
+        };
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            bad(format!(
+                "not a JSON document (line {}, column {}: {e})",
+                e.line(),
+                e.column()
+            ))
+        })?;
+        match value.get("format").and_then(|f| f.as_str()) {
+            Some(FORMAT) => {}
+            Some(other) => {
+                return Err(bad(format!(
+                    "is a `{other}` file, not a doorwatch door model (`{FORMAT}`); make one \
+                     with `doorwatch train DATASET --out MODEL.json`"
+                )));
+            }
+            None => {
+                return Err(bad(
+                    "has no `format` field: not a doorwatch door model; make one \
+                     with `doorwatch train DATASET --out MODEL.json`"
+                        .to_string(),
+                ));
+            }
+        }
+        match value.get("format_version").and_then(|v| v.as_u64()) {
+            Some(v) if v == u64::from(FORMAT_VERSION) => {}
+            Some(v) => {
+                return Err(bad(format!(
+                    "door-model format version {v}, but this doorwatch ({}) reads version \
+                     {FORMAT_VERSION} only; retrain the model with this version \
+                     (`doorwatch train`){}",
+                    env!("CARGO_PKG_VERSION"),
+                    value
+                        .get("created_by")
+                        .and_then(|c| c.as_str())
+                        .map(|c| format!(" — the file was written by {c}"))
+                        .unwrap_or_default()
+                )));
+            }
+            None => return Err(bad("has no valid `format_version` field".into())),
+        }
+        let file: ModelFile = serde_path_to_error::deserialize(value).map_err(|e| {
+            bad(format!(
+                "field `{}`: {}",
+                e.path(),
+                e.inner().to_string().trim_end()
+            ))
+        })?;
+        Self::from_file(file, path)
+    }
+
+    /// Loads a model file written by [`DoorModel::save`] / `doorwatch train`.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, DiagnoseError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|error| DiagnoseError::Io {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        Self::from_json_at(&text, Some(path))
+    }
+
+    /// The model as pretty-printed JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(&self.file).unwrap_or_default()
+    }
+
+    /// Writes the model to `path` (through a temporary file renamed into place).
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), DiagnoseError> {
+        let path = path.as_ref();
+        let io = |error| DiagnoseError::Io {
+            path: path.to_path_buf(),
+            error,
+        };
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(".tmp");
+        let tmp = std::path::PathBuf::from(tmp);
+        std::fs::write(&tmp, self.to_json() + "\n").map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+
+    /// The training settings.
+    pub fn config(&self) -> &TrainConfig {
+        &self.file.config
+    }
+
+    /// The torque constant the parameters are estimated with, N m/A.
+    pub fn torque_constant(&self) -> f64 {
+        self.file.config.estimate.torque_constant
+    }
+
+    /// `normal` then the trained fault classes.
+    pub fn classes(&self) -> &[String] {
+        &self.file.classes
+    }
+
+    /// The healthy reference.
+    pub fn reference(&self) -> &Reference {
+        &self.file.reference
+    }
+
+    /// The PCA detection model.
+    pub fn pca(&self) -> &PcaModel {
+        &self.file.pca
+    }
+
+    /// The `signature` classifier, if fault classes were trained.
+    pub fn signature_classifier(&self) -> Option<&SignatureClassifier> {
+        self.file.signature.as_ref()
+    }
+
+    /// The `centroid` baseline, if fault classes were trained.
+    pub fn centroid(&self) -> Option<&CentroidModel> {
+        self.file.centroid.as_ref()
+    }
+
+    /// The paper's rough-set model, if fault classes were trained.
+    pub fn paper(&self) -> Option<&PaperModel> {
+        self.file.paper.as_ref()
+    }
+
+    /// What training saw.
+    pub fn training(&self) -> &TrainingSummary {
+        &self.file.training
+    }
+
+    /// The method that fills [`Diagnosis::class`].
+    pub fn method(&self) -> Method {
+        self.file.config.method
+    }
+
+    /// Selects the method that fills [`Diagnosis::class`] (every model holds all).
+    pub fn set_method(&mut self, m: Method) {
+        self.file.config.method = m;
+    }
+
+    /// The methods this model can answer with (those that were trained).
+    pub fn methods(&self) -> Vec<Method> {
+        Method::ALL
+            .into_iter()
+            .filter(|m| match m {
+                Method::Signature => self.file.signature.is_some(),
+                Method::Paper => self.file.paper.is_some(),
+                Method::Centroid => self.file.centroid.is_some(),
+            })
+            .collect()
+    }
+
+    /// The estimator of stage 1 (its settings are the model's).
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// The signature extractor.
+    pub fn signature(&self) -> &Signature {
+        &self.signature
+    }
+
+    /// The paper's feature extractor.
+    pub fn power_rate(&self) -> &PowerRate {
+        &self.power_rate
+    }
+
+    /// Diagnoses one operation with the model's method, reusing `scratch`. Never
+    /// panics on bad data: problems come back as [`Verdict::Undetermined`] with a
+    /// reason.
+    pub fn diagnose_with(&self, op: &Operation, scratch: &mut Scratch) -> Diagnosis {
+        self.run(op, scratch, false).0
+    }
+
+    /// Diagnoses one operation and also gives the answer of every trained
+    /// identification method (for evaluation); the diagnosis itself is the one of
+    /// [`diagnose_with`](Self::diagnose_with).
+    pub fn diagnose_all_with(
+        &self,
+        op: &Operation,
+        scratch: &mut Scratch,
+    ) -> (Diagnosis, Vec<MethodOutcome>) {
+        self.run(op, scratch, true)
+    }
+
+    fn blank(&self, op: &Operation) -> Diagnosis {
+        Diagnosis {
+            operation_id: op.operation_id.clone(),
+            door_id: op.door_id.clone(),
+            profile_s: op.profile_s,
+            verdict: Verdict::Undetermined,
+            class: UNKNOWN.into(),
+            reason: None,
+            params: None,
+            offsets: None,
+            spe: None,
+            t2: None,
+            phi: None,
+            limits: self.file.pca.limits(),
+            top_contributor: None,
+            contributions: Vec::new(),
+            rules: Vec::new(),
+            method: self.method().as_str().into(),
+        }
+    }
+
+    fn prepare(&self, op: &Operation, s: &mut Scratch) -> Result<Prepared, String> {
+        let est = estimate_checked(&self.estimator, op, &mut s.est, false)?;
+        let lookup = self.file.reference.lookup(op.profile_s);
+        let offsets = self
+            .file
+            .reference
+            .offsets(lookup, &est.params().to_array());
+        if offsets.iter().any(|v| !v.is_finite()) {
+            return Err("the relative offsets are not finite".into());
+        }
+        Ok(Prepared {
+            est,
+            lookup,
+            offsets,
+        })
+    }
+
+    fn run(&self, op: &Operation, s: &mut Scratch, all: bool) -> (Diagnosis, Vec<MethodOutcome>) {
+        let mut d = self.blank(op);
+        let prep = match self.prepare(op, s) {
+            Ok(p) => p,
+            Err(reason) => {
+                d.reason = Some(reason);
+                return (d, Vec::new());
+            }
+        };
+        d.params = Some(prep.est.params());
+        d.offsets = Some(prep.offsets);
+        d.reason = self.file.reference.remark(prep.lookup, op.profile_s);
+        let pca = &self.file.pca;
+        let stats =
+            match pca.score_with_contributions_into(&prep.offsets, &mut s.pca, &mut s.contrib) {
+                Ok(st) => st,
+                Err(e) => {
+                    d.reason = Some(format!("detection: {e}"));
+                    return (d, Vec::new());
+                }
+            };
+        d.spe = Some(stats.spe);
+        d.t2 = Some(stats.t2);
+        d.phi = Some(stats.phi);
+        let vars = pca.variables();
+        d.contributions = vars
+            .iter()
+            .cloned()
+            .zip(s.contrib.basis_rbc().iter().copied())
+            .collect();
+        d.top_contributor = vars.get(s.contrib.top).cloned();
+        if !stats.fault {
+            d.verdict = Verdict::Healthy;
+            d.class = NORMAL.into();
+            return (d, Vec::new());
+        }
+        d.verdict = Verdict::Fault;
+        let primary = self.method();
+        let methods: Vec<Method> = if all { self.methods() } else { vec![primary] };
+        let mut outcomes = Vec::with_capacity(methods.len());
+        for m in methods {
+            outcomes.push(self.identify(m, op, &prep, s));
+        }
+        if let Some(o) = outcomes.iter().find(|o| o.method == primary) {
+            d.class = o.class.clone();
+            d.rules = o.rules.clone();
+            if let Some(r) = &o.remark {
+                d.reason = Some(match d.reason.take() {
+                    Some(prev) => format!("{prev}; {r}"),
+                    None => r.clone(),
+                });
+            }
+        } else {
+            d.reason = Some(format!(
+                "the `{primary}` method was not trained (no fault classes): the fault is unknown"
+            ));
+        }
+        (d, outcomes)
+    }
+
+    fn identify(
+        &self,
+        m: Method,
+        op: &Operation,
+        prep: &Prepared,
+        s: &mut Scratch,
+    ) -> MethodOutcome {
+        let mut out = MethodOutcome {
+            method: m,
+            class: UNKNOWN.into(),
+            rules: Vec::new(),
+            remark: None,
+        };
+        match m {
+            Method::Signature => {
+                let Some(c) = &self.file.signature else {
+                    out.remark = Some("no fault classes were trained".into());
+                    return out;
+                };
+                let cfg = &self.file.config;
+                if cfg.classifier.signature
+                    && let Err(e) =
+                        raw_bands(&self.signature, op, &prep.est, self.torque_constant(), s)
+                {
+                    out.remark = Some(format!("identification impossible: {e}"));
+                    return out;
+                }
+                let bands = cfg.classifier.signature.then_some(&s.bands[..]);
+                features_into(
+                    cfg,
+                    &self.file.reference,
+                    prep.lookup,
+                    &prep.offsets,
+                    bands,
+                    &mut s.features,
+                );
+                let q = self.file.reference.spread_index(prep.lookup);
+                if let Some((best, d2, a)) =
+                    c.classify_into(&s.features, q, &mut s.cls, &mut s.per_class)
+                {
+                    let name = &c.classes()[best].name;
+                    let thr = c.threshold();
+                    if d2 <= thr {
+                        out.class = name.clone();
+                        out.rules.push(format!(
+                            "{name}: d² = {d2:.1} ≤ {thr:.1} (χ² limit), magnitude {a:.2} of the training mean"
+                        ));
+                    } else {
+                        out.rules.push(format!(
+                            "nearest class {name}: d² = {d2:.1} > {thr:.1} (χ² limit): no trained class explains the fault"
+                        ));
+                    }
+                }
+            }
+            Method::Centroid => {
+                if let Some(c) = &self.file.centroid
+                    && let Some((i, dist)) = c.classify(&prep.offsets)
+                {
+                    let name = c.classes[i].0.clone();
+                    out.rules.push(format!(
+                        "nearest centroid {name} at distance {dist:.2} (standardized offsets)"
+                    ));
+                    out.class = name;
+                }
+            }
+            Method::Paper => {
+                let Some(p) = &self.file.paper else {
+                    out.remark = Some("the paper's rules were not trained".into());
+                    return out;
+                };
+                if let Err(e) = paper_features(&self.power_rate, p.strokes, op, s) {
+                    out.remark = Some(format!("paper features: {e}"));
+                    return out;
+                }
+                match p.identifier.predict(&s.paper_row) {
+                    Ok(pred) => {
+                        out.rules = p.identifier.rule_texts(&pred);
+                        out.class = pred.label;
+                        if out.rules.is_empty() {
+                            out.remark = Some("no rule matches".into());
+                        }
+                    }
+                    Err(e) => out.remark = Some(format!("paper rules: {e}")),
+                }
+            }
+        }
+        out
+    }
+}
+
+impl Diagnoser for DoorModel {
+    fn diagnose(&self, op: &Operation) -> Diagnosis {
+        thread_local! {
+            static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::new());
+        }
+        SCRATCH.with(|s| match s.try_borrow_mut() {
+            Ok(mut s) => self.diagnose_with(op, &mut s),
+            Err(_) => self.diagnose_with(op, &mut Scratch::new()),
+        })
+    }
+}

@@ -1,0 +1,455 @@
+//! Integration tests of the diagnosis pipeline (`doorwatch::diagnose`): training on the
+//! simulated rig, the model file, unknown faults, undetermined strokes, and golden values
+//! of the signature spectrum and the classifier from an independent NumPy
+//! implementation (`tests/fixtures/diagnose/make_golden.py`).
+
+use doorwatch::Operation;
+use doorwatch::dataset::Direction;
+use doorwatch::diagnose::{
+    ClassifierConfig, Diagnoser, DoorModel, Method, Scratch, SignatureConfig, TrainConfig, Verdict,
+    signature::Signature, signature::SignatureScratch,
+};
+use doorwatch::estimate::{Diagnostics, Solver, StrokeEstimate, Window};
+use doorwatch::sim::{PlanOptions, SimConfig, Simulator, door_ids, operation_seed};
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+/// Simulates a plan in parallel; operation labels set from the answers.
+fn simulate(operations: usize, mix: &[(&str, f64)], seed: u64) -> Vec<Operation> {
+    let sim = Simulator::new(SimConfig::default()).unwrap();
+    let specs = PlanOptions {
+        operations,
+        mix: mix.iter().map(|(c, w)| (c.to_string(), *w)).collect(),
+        severity: [0.5, 1.0],
+        doors: door_ids("3", "T01-D").unwrap(),
+        seed,
+        ..PlanOptions::default()
+    }
+    .build()
+    .unwrap();
+    specs
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let (mut op, _, ans) = sim
+                .simulate_operation(s, operation_seed(seed, k as u64))
+                .unwrap();
+            op.label = Some(ans.label);
+            op
+        })
+        .collect()
+}
+
+/// One model shared by the tests: 48 healthy + 8 roller + 8 nut operations.
+fn model() -> &'static DoorModel {
+    static M: OnceLock<DoorModel> = OnceLock::new();
+    M.get_or_init(|| {
+        let ops = simulate(64, &[("normal", 6.0), ("roller", 1.0), ("nut", 1.0)], 101);
+        let mut cfg = TrainConfig::default();
+        cfg.estimate.torque_constant = 0.2024;
+        cfg.fit(&ops).expect("training")
+    })
+}
+
+#[test]
+fn trains_and_tells_the_conditions_apart() {
+    let m = model();
+    assert_eq!(m.classes(), ["normal", "roller", "nut"]);
+    assert_eq!(
+        m.methods(),
+        vec![Method::Signature, Method::Paper, Method::Centroid]
+    );
+    assert_eq!(m.training().skipped.len(), 0, "{:?}", m.training().skipped);
+    assert_eq!(m.reference().trained_settings(), vec![2.5, 3.0, 3.5, 4.0]);
+    let test = simulate(24, &[("normal", 1.0), ("roller", 1.0), ("nut", 1.0)], 202);
+    let mut s = Scratch::new();
+    let mut correct = 0;
+    for op in &test {
+        let d = m.diagnose_with(op, &mut s);
+        let truth = op.label.as_deref().unwrap();
+        assert_eq!(d.method, "signature");
+        assert!(d.params.is_some() && d.spe.is_some(), "{d:?}");
+        if d.class == truth {
+            correct += 1;
+        }
+        // The trait object answers the same.
+        assert_eq!(Diagnoser::diagnose(m, op), d);
+    }
+    // 24 operations, faults at 50–100 % of Table 4: a broken stage would fail this.
+    assert!(correct >= 22, "{correct} of 24 correct");
+}
+
+#[test]
+fn model_file_round_trips_and_refuses_other_versions() {
+    let m = model();
+    let dir = std::env::temp_dir().join(format!("dw-model-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("model.json");
+    m.save(&path).unwrap();
+    let back = DoorModel::load(&path).unwrap();
+    assert_eq!(&back, m);
+    let ops = simulate(6, &[("normal", 1.0), ("roller", 1.0), ("nut", 1.0)], 303);
+    let mut s = Scratch::new();
+    for op in &ops {
+        assert_eq!(back.diagnose_with(op, &mut s), m.diagnose_with(op, &mut s));
+    }
+    let text = std::fs::read_to_string(&path).unwrap();
+    let v2 = text.replacen("\"format_version\": 1", "\"format_version\": 2", 1);
+    assert_ne!(v2, text);
+    let e = DoorModel::from_json(&v2).unwrap_err().to_string();
+    assert!(
+        e.contains("format version 2") && e.contains("retrain"),
+        "{e}"
+    );
+    let other = text.replacen("doorwatch-door-model", "doorwatch-pca", 1);
+    let e = DoorModel::from_json(&other).unwrap_err().to_string();
+    assert!(e.contains("not a doorwatch door model"), "{e}");
+    let e = DoorModel::from_json(&text[..text.len() / 2])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not a JSON document"), "{e}");
+    let broken = text.replacen("\"reference\"", "\"referense\"", 1);
+    let e = DoorModel::from_json(&broken).unwrap_err().to_string();
+    assert!(e.contains("referense") || e.contains("reference"), "{e}");
+    let e = DoorModel::load(dir.join("missing.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("missing.json"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn faults_never_trained_come_out_unknown() {
+    let m = model();
+    let ops = simulate(12, &[("lubrication", 1.0), ("motor", 1.0)], 404);
+    let mut s = Scratch::new();
+    let mut unknown = 0;
+    for op in &ops {
+        let d = m.diagnose_with(op, &mut s);
+        assert_ne!(d.verdict, Verdict::Undetermined, "{d:?}");
+        if d.verdict == Verdict::Fault && d.class == "unknown" {
+            unknown += 1;
+            assert!(
+                d.rules.iter().any(|r| r.contains("no trained class")),
+                "{d:?}"
+            );
+        }
+    }
+    assert!(
+        unknown >= 11,
+        "{unknown} of 12 unknown faults answered `unknown`"
+    );
+}
+
+#[test]
+fn a_stroke_that_cannot_be_estimated_is_undetermined_not_dropped() {
+    let m = model();
+    let mut op = simulate(1, &[("normal", 1.0)], 505).remove(0);
+    let a0 = op.strokes.open.angle_rad[0];
+    op.strokes.open.angle_rad.iter_mut().for_each(|a| *a = a0);
+    let mut s = Scratch::new();
+    let d = m.diagnose_with(&op, &mut s);
+    assert_eq!(d.verdict, Verdict::Undetermined);
+    assert_eq!(d.class, "unknown");
+    assert_eq!(d.operation_id, op.operation_id);
+    let r = d.reason.unwrap();
+    assert!(
+        r.contains("open stroke") && r.contains("does not move"),
+        "{r}"
+    );
+    // A malformed operation (NaN current) is undetermined too, with its reason.
+    let mut bad = simulate(1, &[("normal", 1.0)], 506).remove(0);
+    bad.strokes.close.current_a[7] = f64::NAN;
+    let d = m.diagnose_with(&bad, &mut s);
+    assert_eq!(d.verdict, Verdict::Undetermined);
+    assert!(d.reason.unwrap().contains("close stroke"));
+}
+
+#[test]
+fn an_untrained_setting_is_interpolated_and_said() {
+    let m = model();
+    let mut op = simulate(1, &[("normal", 1.0)], 606).remove(0);
+    op.profile_s = 3.25;
+    let d = m.diagnose_with(&op, &mut Scratch::new());
+    assert!(d.reason.unwrap().contains("interpolated"));
+    op.profile_s = 6.0;
+    let d = m.diagnose_with(&op, &mut Scratch::new());
+    assert!(d.reason.unwrap().contains("outside the trained settings"));
+}
+
+#[test]
+fn training_needs_healthy_operations() {
+    let ops = simulate(8, &[("roller", 1.0)], 707);
+    let e = TrainConfig::default().fit(&ops).unwrap_err().to_string();
+    assert!(e.contains("healthy") && e.contains("at least 10"), "{e}");
+    let mut unlabelled = simulate(3, &[("normal", 1.0)], 708);
+    unlabelled.iter_mut().for_each(|o| o.label = None);
+    let e = TrainConfig::default()
+        .fit(&unlabelled)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("3 unlabelled"), "{e}");
+}
+
+// ---- golden values (tests/fixtures/diagnose/golden.json, make_golden.py) ----
+
+fn golden() -> serde_json::Value {
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/diagnose/golden.json"
+    );
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+fn close(a: f64, b: f64, rel: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= rel * b.abs().max(1e-300),
+        "{what}: {a} vs golden {b} (rel {:e})",
+        ((a - b) / b).abs()
+    );
+}
+
+/// The synthetic stroke of `make_golden.py` (same formulas): a closing-like stroke
+/// (decreasing angle) with a 13.7 cycles/stroke friction ripple and a local bump.
+fn golden_stroke() -> doorwatch::Stroke {
+    use std::f64::consts::PI;
+    let (ts, n) = (1e-3, 3000);
+    let (t0, tt, a) = (0.1, 2.7, 129.0);
+    let (kt, j, al, be) = (0.165, 0.0035, 0.0025, 0.86);
+    let mut st = doorwatch::Stroke::default();
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let u = ((t - t0) / tt).clamp(0.0, 1.0);
+        let th = a * (u - (2.0 * PI * u).sin() / (2.0 * PI));
+        let moving = t > t0 && t < t0 + tt;
+        let (v, acc) = if moving {
+            (
+                a / tt * (1.0 - (2.0 * PI * u).cos()),
+                a / (tt * tt) * 2.0 * PI * (2.0 * PI * u).sin(),
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        let tau = 0.05 * be * (2.0 * PI * 13.7 * th / a).sin()
+            + 0.02 * be * (-((th - 40.0) / 2.0).powi(2)).exp();
+        let i = (j * acc + al * v + if moving { be + tau } else { 0.0 }) / kt;
+        st.time_s.push(t);
+        st.angle_rad.push(5.0 - th);
+        st.current_a.push(-i);
+        st.voltage_v.push(0.0);
+    }
+    st
+}
+
+#[test]
+fn signature_bands_match_numpy() {
+    let g = golden();
+    let s = &g["signature"];
+    let stroke = golden_stroke();
+    let p = &s["params"];
+    let est = StrokeEstimate {
+        params: doorwatch::diagnose::StrokeParams {
+            j: p["J"].as_f64().unwrap(),
+            alpha: p["alpha"].as_f64().unwrap(),
+            beta: p["beta"].as_f64().unwrap(),
+        },
+        diagnostics: Diagnostics {
+            solver: Solver::Ls,
+            window: Window::Whole,
+            lif_window: s["lif_window"].as_u64().unwrap() as usize,
+            sample_period_s: s["ts"].as_f64().unwrap(),
+            orientation: s["orientation"].as_f64().unwrap(),
+            peak_speed: s["peak_speed"].as_f64().unwrap(),
+            segments: 1,
+            rows: 0,
+            start_s: 0.0,
+            end_s: 0.0,
+            residual_rms: 0.0,
+            r2: 1.0,
+            condition: 1.0,
+            se_j: 0.0,
+            se_alpha: 0.0,
+            se_beta: 0.0,
+            identifiable: true,
+        },
+    };
+    let kt = s["kt"].as_f64().unwrap();
+    let sig = Signature::new(SignatureConfig::default()).unwrap();
+    let mut out = vec![0.0; sig.len()];
+    sig.compute_into(
+        &stroke,
+        &est,
+        kt,
+        &mut SignatureScratch::default(),
+        &mut out,
+    )
+    .unwrap();
+    let want = floats(&s["bands"]);
+    for (k, (a, b)) in out.iter().zip(&want).enumerate() {
+        close(*a, *b, 1e-9, &format!("band {k}"));
+    }
+    // The injected ripple (13.7 cycles per stroke) is the largest band.
+    let top = (0..out.len())
+        .max_by(|&a, &b| out[a].total_cmp(&out[b]))
+        .unwrap();
+    let e = sig.edges();
+    assert!(
+        e[top] <= 13.7 && 13.7 < e[top + 1],
+        "top band {top}: {out:?}"
+    );
+    // Orientation does not matter: the mirrored stroke gives the same bands.
+    let mut mirrored = stroke.clone();
+    mirrored.angle_rad.iter_mut().for_each(|a| *a = 3.0 - *a);
+    mirrored.current_a.iter_mut().for_each(|i| *i = -*i);
+    let mut est2 = est;
+    est2.diagnostics.orientation = -est.diagnostics.orientation;
+    let mut out2 = vec![0.0; sig.len()];
+    sig.compute_into(
+        &mirrored,
+        &est2,
+        kt,
+        &mut SignatureScratch::default(),
+        &mut out2,
+    )
+    .unwrap();
+    for (a, b) in out.iter().zip(&out2) {
+        close(*a, *b, 1e-9, "mirrored");
+    }
+}
+
+#[test]
+fn classifier_fit_and_decisions_match_numpy() {
+    use doorwatch::diagnose::SignatureClassifier;
+    use doorwatch::diagnose::classifier::Row;
+    let g = golden();
+    let c = &g["classifier"];
+    let p = c["p"].as_u64().unwrap() as usize;
+    let setting = |v: &serde_json::Value| v.as_u64().map(|q| q as usize);
+    let hz: Vec<(Option<usize>, Vec<f64>)> = c["healthy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|h| (setting(&h["setting"]), floats(&h["z"])))
+        .collect();
+    let fz: Vec<(String, Option<usize>, Vec<f64>)> = c["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| {
+            (
+                f["label"].as_str().unwrap().to_string(),
+                setting(&f["setting"]),
+                floats(&f["z"]),
+            )
+        })
+        .collect();
+    let healthy: Vec<Row<'_>> = hz.iter().map(|(q, z)| Row { setting: *q, z }).collect();
+    let faults: Vec<(&str, Row<'_>)> = fz
+        .iter()
+        .map(|(l, q, z)| (l.as_str(), Row { setting: *q, z }))
+        .collect();
+    let names: Vec<String> = (0..p).map(|k| format!("x{k}")).collect();
+    let model = SignatureClassifier::fit(
+        &ClassifierConfig::default(),
+        names,
+        &floats(&c["settings"]),
+        &healthy,
+        &faults,
+    )
+    .unwrap();
+    // The fitted tables.
+    let fitted = serde_json::to_value(&model).unwrap();
+    let cmp = |a: &serde_json::Value, b: &serde_json::Value, what: &str| {
+        for (k, (x, y)) in floats(a).iter().zip(floats(b)).enumerate() {
+            close(*x, y, 1e-10, &format!("{what}[{k}]"));
+        }
+    };
+    cmp(&fitted["correlation"], &c["correlation"], "correlation");
+    for (q, sp) in c["spreads"].as_array().unwrap().iter().enumerate() {
+        cmp(&fitted["spreads"][q]["mean"], &sp["mean"], "spread mean");
+        cmp(&fitted["spreads"][q]["sd"], &sp["sd"], "spread sd");
+    }
+    for (k, cl) in c["classes"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(fitted["classes"][k]["name"], cl["name"]);
+        cmp(
+            &fitted["classes"][k]["direction"],
+            &cl["direction"],
+            "direction",
+        );
+        cmp(&fitted["classes"][k]["scatter"], &cl["scatter"], "scatter");
+        cmp(
+            &fitted["classes"][k]["training_magnitude"],
+            &cl["training_magnitude"],
+            "magnitudes",
+        );
+    }
+    close(
+        model.threshold(),
+        c["threshold"].as_f64().unwrap(),
+        1e-9,
+        "threshold",
+    );
+    // The decisions.
+    for case in c["cases"].as_array().unwrap() {
+        let z = floats(&case["z"]);
+        let d = model.classify(&z, setting(&case["setting"])).unwrap();
+        assert_eq!(d.best as u64, case["best"].as_u64().unwrap(), "{case}");
+        close(d.d2, case["d2"].as_f64().unwrap(), 1e-8, "d2");
+        close(
+            d.magnitude,
+            case["magnitude"].as_f64().unwrap(),
+            1e-8,
+            "magnitude",
+        );
+        for (k, (d2, score)) in d.per_class.iter().enumerate() {
+            close(
+                *d2,
+                case["per_class_d2"][k].as_f64().unwrap(),
+                1e-8,
+                "per-class d2",
+            );
+            close(
+                *score,
+                case["per_class_score"][k].as_f64().unwrap(),
+                1e-8,
+                "score",
+            );
+        }
+        assert_eq!(d.unknown, case["unknown"].as_bool().unwrap(), "{case}");
+    }
+    // The golden cases exercise both answers.
+    let unknowns = c["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|x| x["unknown"].as_bool().unwrap())
+        .count();
+    assert!(unknowns >= 1 && unknowns < c["cases"].as_array().unwrap().len());
+}
+
+#[test]
+fn every_method_answers_for_evaluation() {
+    let m = model();
+    let ops = simulate(6, &[("roller", 1.0), ("nut", 1.0)], 808);
+    let mut s = Scratch::new();
+    for op in &ops {
+        let (d, outcomes) = m.diagnose_all_with(op, &mut s);
+        assert_eq!(d.verdict, Verdict::Fault, "{d:?}");
+        let methods: Vec<Method> = outcomes.iter().map(|o| o.method).collect();
+        assert_eq!(methods, m.methods());
+        let sig = outcomes
+            .iter()
+            .find(|o| o.method == Method::Signature)
+            .unwrap();
+        assert_eq!(sig.class, d.class);
+        assert!(op.strokes.get(Direction::Open).len() > 100);
+    }
+}
