@@ -107,14 +107,14 @@ fn parse_bytes(s: &str) -> Result<usize, String> {
 fn load_model(path: &Path) -> anyhow::Result<Arc<dyn Diagnoser>> {
     if !path.is_file() {
         anyhow::bail!(
-            "{}: no such model file (make one with `doorwatch train`)",
+            "{}: no such model file (make one with `doorwatch train`, or run `doorwatch demo` \
+             and use ./doorwatch-demo/model.json)",
             path.display()
         );
     }
-    anyhow::bail!(
-        "{}: model format not available yet (the trained model is not wired into `serve`)",
-        path.display()
-    )
+    let model = doorwatch::diagnose::DoorModel::load(path)
+        .with_context(|| format!("loading the model {}", path.display()))?;
+    Ok(Arc::new(model))
 }
 
 /// Runs `doorwatch serve`.

@@ -58,18 +58,18 @@ struct Serve {
 
 impl Serve {
     fn start(db: &Path, log: &Path, extra: &[&str]) -> Serve {
+        Serve::start_with(&["--fake-diagnoser"], db, log, extra)
+    }
+    /// Starts `serve` with `model` (`--fake-diagnoser` or `--model PATH`).
+    fn start_with(model: &[&str], db: &Path, log: &Path, extra: &[&str]) -> Serve {
         let mut cmd = Command::new(bin());
-        cmd.args([
-            "serve",
-            "--fake-diagnoser",
-            "--listen",
-            "127.0.0.1:0",
-            "--db",
-        ])
-        .arg(db)
-        .args(extra)
-        .stdout(Stdio::piped())
-        .stderr(std::fs::File::create(log).expect("log"));
+        cmd.arg("serve")
+            .args(model)
+            .args(["--listen", "127.0.0.1:0", "--db"])
+            .arg(db)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(std::fs::File::create(log).expect("log"));
         let mut child = cmd.spawn().expect("spawn doorwatch serve");
         let stdout = child.stdout.take().expect("stdout");
         let mut first = String::new();
@@ -370,4 +370,118 @@ fn kill_9_during_a_replay_loses_no_acknowledged_operation() {
         .query_row("SELECT count(*) FROM operations", [], |r| r.get(0))
         .expect("count");
     assert_eq!(n, total as i64, "serve stderr:\n{}", serve2.stderr());
+}
+
+/// GET `url` and parse its JSON body.
+fn get_json(url: &str) -> serde_json::Value {
+    let mut r = ureq::get(url)
+        .call()
+        .unwrap_or_else(|e| panic!("GET {url}: {e}"));
+    let body = r
+        .body_mut()
+        .with_config()
+        .limit(1 << 26)
+        .read_to_string()
+        .expect("body");
+    serde_json::from_str(&body).unwrap_or_else(|e| panic!("GET {url}: {e}: {body}"))
+}
+
+/// The service with a trained model gives, for every replayed operation, the same
+/// verdict and class as `doorwatch diagnose` on the same dataset.
+#[test]
+fn serve_with_a_trained_model_agrees_with_diagnose() {
+    let dir = TempDir::new("serve-model");
+    let train = dir.join("train").display().to_string();
+    let test = dir.join("test").display().to_string();
+    let model = dir.join("model.json").display().to_string();
+    doorwatch([
+        "simulate",
+        "--out",
+        &train,
+        "-n",
+        "56",
+        "--mix",
+        "normal=5,roller=1,nut=1",
+        "--severity",
+        "0.5..1",
+        "--doors",
+        "3",
+        "--seed",
+        "31",
+    ])
+    .success();
+    doorwatch([
+        "simulate",
+        "--out",
+        &test,
+        "-n",
+        "18",
+        "--severity",
+        "0.5..1",
+        "--doors",
+        "3",
+        "--seed",
+        "32",
+    ])
+    .success();
+    doorwatch(["train", &train, "--out", &model]).success();
+    let csv = doorwatch(["diagnose", &test, "--model", &model, "--format", "csv"]).success();
+    let out = csv.stdout();
+    let mut lines = out.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).expect(name);
+    let (id, door, verdict, class) = (
+        col("operation_id"),
+        col("door_id"),
+        col("verdict"),
+        col("class"),
+    );
+    let expected: BTreeSet<(String, String, String, String)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[door].into(),
+                f[id].into(),
+                f[verdict].into(),
+                f[class].into(),
+            )
+        })
+        .collect();
+    assert_eq!(expected.len(), 18, "{out}");
+    assert!(expected.iter().any(|e| e.2 == "fault"), "{out}");
+    assert!(expected.iter().any(|e| e.2 == "healthy"), "{out}");
+
+    let serve = Serve::start_with(
+        &["--model", &model],
+        &dir.join("m.sqlite"),
+        &dir.join("serve.log"),
+        &[],
+    );
+    let health: serde_json::Value = get_json(&format!("{}/api/v1/health", serve.url));
+    assert!(
+        health["model"]
+            .as_str()
+            .unwrap_or("")
+            .contains("model.json"),
+        "{health}"
+    );
+    doorwatch(["replay", &test, "--to", &serve.url])
+        .success()
+        .stdout_has("acknowledged 18 (18 new");
+    let mut got = BTreeSet::new();
+    let doors: serde_json::Value = get_json(&format!("{}/api/v1/doors", serve.url));
+    for d in doors.as_array().expect("array") {
+        let door = d["door_id"].as_str().expect("door_id");
+        let ops: serde_json::Value =
+            get_json(&format!("{}/api/v1/doors/{door}/operations", serve.url));
+        for o in ops.as_array().expect("array") {
+            got.insert((
+                door.to_string(),
+                o["operation_id"].as_str().expect("id").to_string(),
+                o["verdict"].as_str().expect("verdict").to_string(),
+                o["class"].as_str().expect("class").to_string(),
+            ));
+        }
+    }
+    assert_eq!(got, expected, "service log:\n{}", serve.stderr());
 }
