@@ -7,17 +7,17 @@
 # open loop at a fixed rate (latency at that load). Everything runs on this machine:
 # the load generator shares the cores with the service.
 #
-#   bench/service/run.sh [RATE=200] [REPEAT=15] [FAKE_COST=1] [CONCURRENCY=8]
+#   [RATE=200] [REPEAT=15] [CONCURRENCY=8] [KEEP=1] [FAKE_COST=N] bench/service/run.sh
 #
-# Until the trained model is wired into `serve`, the diagnoser is the built-in fake
-# (--fake-diagnoser); FAKE_COST sets its cost in least-squares passes (see
-# `cargo bench -p doorwatch-server --bench diagnose_cost` for the real estimator's
-# cost per operation and the fake's, to pick a realistic value).
+# The diagnoser is a trained model (`doorwatch train` on a simulated training set at
+# 1 ms: 100 healthy + 20 roller + 20 nut operations), the same as `doorwatch demo`'s.
+# FAKE_COST=N instead uses the built-in fake diagnoser (--fake-diagnoser, N least-squares
+# passes) to measure the service without the model.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 RATE=${RATE:-200}
 REPEAT=${REPEAT:-15}
-FAKE_COST=${FAKE_COST:-1}
+FAKE_COST=${FAKE_COST:-}
 CONCURRENCY=${CONCURRENCY:-8}
 KEEP=${KEEP:-}   # KEEP=1: --keep-samples
 
@@ -31,13 +31,21 @@ SERVE_PID=
 cleanup() { [ -n "$SERVE_PID" ] && kill "$SERVE_PID" 2>/dev/null; wait 2>/dev/null; rm -rf "$WORK"; }
 trap cleanup EXIT
 
+if [ -n "$FAKE_COST" ]; then
+  DIAG=(--fake-diagnoser --fake-cost "$FAKE_COST"); WHAT="fake diagnoser, cost $FAKE_COST"
+else
+  "$BIN" simulate --out "$WORK/train" -n 140 --mix normal=5,roller=1,nut=1 --severity 0.5..1 \
+      --sample-period 1ms --doors 20 --seed 11 >/dev/null
+  "$BIN" train "$WORK/train" --out "$WORK/model.json" >/dev/null
+  DIAG=(--model "$WORK/model.json"); WHAT="trained model"
+fi
 "$BIN" simulate --out "$WORK/ds" -n 200 --profiles 3 --sample-period 1ms --doors 20 >/dev/null
 "$BIN" convert "$WORK/ds" --to "$WORK/ops.jsonl" >/dev/null 2>&1
 DS="$WORK/ds"; [ -s "$WORK/ops.jsonl" ] && DS="$WORK/ops.jsonl"
 
 start_serve() {
   rm -f "$WORK"/bench.sqlite*
-  "$BIN" serve --fake-diagnoser --fake-cost "$FAKE_COST" --db "$WORK/bench.sqlite" \
+  "$BIN" serve "${DIAG[@]}" --db "$WORK/bench.sqlite" \
       --listen 127.0.0.1:0 ${KEEP:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
   SERVE_PID=$!
   for _ in $(seq 100); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done
@@ -46,7 +54,7 @@ start_serve() {
 }
 stop_serve() { kill "$SERVE_PID"; wait "$SERVE_PID" 2>/dev/null || true; SERVE_PID=; }
 
-echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); fake cost $FAKE_COST; samples ${KEEP:+kept}${KEEP:-not kept}"
+echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); $WHAT; samples ${KEEP:+kept}${KEEP:-not kept}"
 start_serve
 echo "== closed loop: 200 x $REPEAT operations, concurrency $CONCURRENCY, as fast as answered"
 "$BIN" replay "$DS" --to "$URL" --rate 0 --concurrency "$CONCURRENCY" --repeat "$REPEAT"

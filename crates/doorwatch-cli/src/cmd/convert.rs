@@ -94,7 +94,7 @@ enum Sink {
     Folder(DatasetWriter),
     Jsonl(JsonlWriter<std::io::BufWriter<std::fs::File>>),
     #[cfg(feature = "parquet")]
-    Parquet(doorwatch::dataset::ParquetWriter),
+    Parquet(Box<doorwatch::dataset::ParquetWriter>),
 }
 
 /// Runs `doorwatch convert`.
@@ -166,7 +166,7 @@ pub fn run(args: Args) -> Result<()> {
                 has_info.then_some(&info),
                 Default::default(),
             )?;
-            Sink::Parquet(w)
+            Sink::Parquet(Box::new(w))
         } else {
             Sink::Jsonl(JsonlWriter::create(&partial)?)
         }
