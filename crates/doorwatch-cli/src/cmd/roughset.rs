@@ -123,6 +123,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("no rows left after --rows / --drop-decision");
     }
     let t = full.select(&rows)?;
+    // A column with a different value for every object is a key (an object id, a
+    // timestamp): it discerns everything and makes itself a one-attribute reduct.
+    if t.len() > 2 && args.id.is_none() {
+        for (a, name) in t.attributes().iter().enumerate() {
+            if t.attribute_values(a).len() == t.len() {
+                let mut codes: Vec<u32> = (0..t.len()).map(|x| t.code(x, a)).collect();
+                codes.sort_unstable();
+                codes.dedup();
+                if codes.len() == t.len() {
+                    eprintln!(
+                        "warning: column `{name}` has a different value in each of the {} \
+                         objects, so it alone is a reduct; if it names the objects, pass \
+                         `--id {name}` to keep it out of the condition attributes",
+                        t.len()
+                    );
+                }
+            }
+        }
+    }
     let limits = ReductLimits {
         max_reducts: args.max_reducts,
         ..ReductLimits::default()

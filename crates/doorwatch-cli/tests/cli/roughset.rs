@@ -127,3 +127,19 @@ fn bad_input_gets_clear_errors() {
         .failure()
         .stderr_has("cannot read /nonexistent/t.csv");
 }
+
+#[test]
+fn a_key_column_is_warned_about_and_id_keeps_it_out() {
+    let t = table5();
+    let t = t.to_str().unwrap();
+    doorwatch(["roughset", t, "--decision", "Fault"])
+        .success()
+        .stderr_has("column `Sample` has a different value in each of the 9 objects")
+        .stderr_has("--id Sample")
+        .stdout_has("R1  {Sample}");
+    let run = doorwatch(["roughset", t, "--decision", "Fault", "--id", "Sample"])
+        .success()
+        .stdout_has("core: {A2}");
+    let warned = run.stderr().contains("warning");
+    run.check(!warned, "no warning with --id");
+}
