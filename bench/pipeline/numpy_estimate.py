@@ -57,9 +57,9 @@ def main():
     with open(os.path.join(a.dataset, "manifest.csv")) as f:
         rows = list(csv.DictReader(f))
     ops = sorted({r["operation_id"] for r in rows})
-    times, reads, est = [], [], {}
+    times, cpus, reads, est = [], [], [], {}
     for _ in range(a.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tr = 0.0
         for r in rows:
             t1 = time.perf_counter()
@@ -67,11 +67,15 @@ def main():
             tr += time.perf_counter() - t1
             est[(r["operation_id"], r["direction"])] = estimate(d[:, 0], d[:, 1], d[:, 3], a.kt)
         times.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
         reads.append(tr)
     k = int(np.argsort(times)[len(times) // 2])
     tmed, tread = times[k], reads[k]
+    cmed = float(np.median(cpus))
     print(f"numpy: {len(ops)} operations ({len(rows)} strokes) in {tmed:.3f} s (median of "
           f"{a.repeat}), {1e6 * tmed / len(ops):.0f} µs per operation")
+    print(f"numpy: CPU time (process_time, median of {a.repeat}) {cmed:.3f} s, "
+          f"{1e6 * cmed / len(ops):.0f} µs CPU per operation")
     print(f"numpy: of which reading (np.loadtxt) {1e6 * tread / len(ops):.0f} µs and estimation "
           f"{1e6 * (tmed - tread) / len(ops):.0f} µs per operation")
     tp = os.path.join(a.dataset, "truth.csv")

@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
-# Whole pipeline per operation from CSV on disk (doorwatch diagnose, one thread) against
-# a NumPy implementation of the estimation stage alone (numpy_estimate.py), on the same
-# files: operations of two 3 s strokes at 1 ms. Prints both and the ratio.
+# Whole pipeline per operation from CSV on disk (doorwatch diagnose) against a NumPy
+# implementation of the estimation stage alone (numpy_estimate.py), on the same files:
+# operations of two 3 s strokes at 1 ms (doorwatch's simulator, 300 operations, a third
+# each normal, roller, nut). Prints, for both, the wall time and the CPU time (user +
+# system) per operation — medians of 5 runs (NumPy: 3) after a warm-up that fills the page cache —
+# and the ratios; doorwatch on one thread (the like-for-like figure: the NumPy script is
+# single-threaded) and on every core (what `doorwatch diagnose` does by default).
+# The machine may be shared: the CPU figures are the ones to compare then.
 #
 #   bench/pipeline/speed.sh [WORKDIR]      (default: a temporary folder)
 set -euo pipefail
@@ -21,21 +26,31 @@ if [ ! -f "$work/speed-test/manifest.csv" ]; then
 fi
 kt=$(sed -n 's/^torque_constant *= *//p' "$work/speed-test/dataset.toml")
 n=$(( $(wc -l < "$work/speed-test/manifest.csv") / 2 ))
-# Warm the page cache, then time three runs of each.
+ncpu=$(nproc)
+# One timed run: prints "WALL CPU" in seconds (CPU = user + system of the process).
+run_dw() { # THREADS
+  local TIMEFORMAT='%R %U %S'
+  { time "$dw" diagnose "$work/speed-test" --model "$work/speed-model.json" --threads "$1" >/dev/null 2>&1; } 2>&1 \
+    | awk '{ printf "%s %.6f\n", $1, $2 + $3 }'
+}
+med() { sort -g | sed -n 3p; }
 "$dw" diagnose "$work/speed-test" --model "$work/speed-model.json" --threads 1 >/dev/null 2>&1
-best=()
-for k in 1 2 3; do
-  s=$(date +%s.%N)
-  "$dw" diagnose "$work/speed-test" --model "$work/speed-model.json" --threads 1 >/dev/null 2>&1
-  e=$(date +%s.%N)
-  best+=("$(echo "$e - $s" | bc -l)")
+declare -A W C
+for t in 1 "$ncpu"; do
+  runs=$(for k in 1 2 3 4 5; do run_dw "$t"; done)
+  W[$t]=$(echo "$runs" | awk '{print $1}' | med)
+  C[$t]=$(echo "$runs" | awk '{print $2}' | med)
+  printf 'doorwatch diagnose (%d thread(s), CSV → diagnosis, all stages): %d operations, wall %.3f s = %.0f µs/operation, CPU %.3f s = %.0f µs/operation (medians of 5)\n' \
+    "$t" "$n" "${W[$t]}" "$(echo "1000000 * ${W[$t]} / $n" | bc -l)" "${C[$t]}" "$(echo "1000000 * ${C[$t]} / $n" | bc -l)"
 done
-med=$(printf '%s\n' "${best[@]}" | sort -g | sed -n 2p)
-dw_us=$(echo "1000000 * $med / $n" | bc -l)
-printf 'doorwatch diagnose (1 thread, CSV → diagnosis, all stages): %d operations in %.3f s (median of 3), %.0f µs per operation\n' "$n" "$med" "$dw_us"
 np_out=$(OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "$py" "$here/numpy_estimate.py" "$work/speed-test" --kt "$kt" --repeat 3)
 echo "$np_out"
-np_us=$(echo "$np_out" | sed -n 's/.*, \([0-9]*\) µs per operation/\1/p')
-printf 'ratio end to end (CSV → result): doorwatch whole pipeline is %.1f× faster than NumPy estimation alone\n' "$(echo "$np_us / $dw_us" | bc -l)"
+np_us=$(echo "$np_out" | sed -n 's/.*, \([0-9]*\) µs per operation$/\1/p' | head -1)
+np_cpu=$(echo "$np_out" | sed -n 's/.*, \([0-9]*\) µs CPU per operation$/\1/p' | head -1)
+ratio() { echo "$1 / (1000000 * $2 / $n)" | bc -l; }
+printf 'ratio, 1 thread:  wall %.1f×, CPU %.1f× (doorwatch whole pipeline vs NumPy estimation alone, CSV → result)\n' \
+  "$(ratio "$np_us" "${W[1]}")" "$(ratio "$np_cpu" "${C[1]}")"
+printf 'ratio, %d threads: wall %.1f× (all cores of this machine against the single-threaded script)\n' \
+  "$ncpu" "$(ratio "$np_us" "${W[$ncpu]}")"
 echo "(doorwatch's own split — CSV parsing against the stages — is in the criterion bench:"
 echo " cargo bench -p doorwatch --bench pipeline, groups parse_operation_csv and diagnose_operation_two_3s_strokes)"

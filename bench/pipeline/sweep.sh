@@ -5,6 +5,7 @@
 # Needs the datasets of acceptance.sh in WORKDIR (ind-*) and own-* made here.
 #
 #   bench/pipeline/sweep.sh WORKDIR
+#   VARIANTS="phi-0.999 spe-0.999" bench/pipeline/sweep.sh WORKDIR   (only these)
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../.." && pwd)"
@@ -20,6 +21,7 @@ own own-inc -n 600 --severity 0.15..0.4 --doors 6 --seed 13
 own own-unk -n 120 --mix lubrication=1,obstruction=1,motor=1 --severity 0.5..1 --doors 6 --seed 14
 variant() { # NAME TOML
   local name="$1" toml="$2"
+  if [ -n "${VARIANTS:-}" ] && [[ " $VARIANTS " != *" $name "* ]]; then return 0; fi
   printf '%s\n' "$toml" > "$work/sweep-$name.toml"
   for sim in ind own; do
     "$dw" train "$work/$sim-train" --out "$work/sweep-$name-$sim.json" --config "$work/sweep-$name.toml" >/dev/null
@@ -36,8 +38,8 @@ variant default ''
 METHOD=signature
 variant alpha-0.99 $'[pca]\nalpha = 0.99'
 variant alpha-0.995 $'[pca]\nalpha = 0.995'
-variant phi-0.999 $'[pca]\nrule = "phi"'
-variant spe-0.999 $'[pca]\nrule = "spe"'
+variant phi-0.999 $'[pca]\nrule = "phi"\nalpha = 0.999'
+variant spe-0.999 $'[pca]\nrule = "spe"\nalpha = 0.999'
 variant pooled-ref 'reference = "pooled"'
 variant inflation-1 $'[classifier]\nclass_inflation = 1.0'
 variant inflation-2 $'[classifier]\nclass_inflation = 2.0'

@@ -10,6 +10,12 @@
 //! the alarm — the residual order spectrum of both strokes and the classifier. Caller
 //! scratch, one core. `parse_operation_csv` times what `doorwatch diagnose` does first:
 //! parsing the two stroke CSV files (from memory, so without the disk).
+//!
+//! The machine may be shared, so after each criterion group the bench also prints, per
+//! case, the median over 15 batches of the wall time *and of the CPU time of the bench
+//! thread* (`/proc/thread-self/schedstat`, Linux) per iteration: `cpu-time NAME: wall
+//! W µs, cpu C µs per iteration`. The CPU figure is what one core costs; under load
+//! the wall figure also holds the time the thread waited for a core.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use doorwatch::Operation;
@@ -20,6 +26,46 @@ use doorwatch::sim::{
 };
 use rayon::prelude::*;
 use std::hint::black_box;
+use std::time::Instant;
+
+/// CPU time of the calling thread, ns (`/proc/thread-self/schedstat`, first field);
+/// `None` where that file does not exist.
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// Prints the median wall and CPU time per call of `f` over 15 batches of about 20 ms.
+fn cpu_time(name: &str, mut f: impl FnMut()) {
+    let t = Instant::now();
+    let mut calls = 0u64;
+    while t.elapsed().as_secs_f64() < 0.02 {
+        f();
+        calls += 1;
+    }
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
+    for _ in 0..15 {
+        let (c0, t0) = (thread_cpu_ns(), Instant::now());
+        for _ in 0..calls {
+            f();
+        }
+        let w = t0.elapsed().as_secs_f64() * 1e6 / calls as f64;
+        wall.push(w);
+        if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+            cpu.push((b - a) as f64 / 1e3 / calls as f64);
+        }
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied()
+    };
+    let w = med(&mut wall).unwrap_or(f64::NAN);
+    match med(&mut cpu) {
+        Some(c) => eprintln!("cpu-time {name}: wall {w:.1} µs, cpu {c:.1} µs per iteration"),
+        None => eprintln!("cpu-time {name}: wall {w:.1} µs per iteration (no thread CPU clock)"),
+    }
+}
 
 fn sim(ts: f64) -> Simulator {
     let mut cfg = SimConfig::default();
@@ -92,11 +138,17 @@ fn bench(c: &mut Criterion) {
             g.bench_function(format!("{name}/{kind}"), |b| {
                 b.iter(|| m.diagnose_with(black_box(&op), &mut scratch))
             });
+            cpu_time(&format!("diagnose {name}/{kind}"), || {
+                black_box(m.diagnose_with(black_box(&op), &mut scratch));
+            });
             if kind == "healthy" {
                 // The breakdown: stage 1 alone (both strokes).
                 let mut es = doorwatch::estimate::Scratch::new();
                 g.bench_function(format!("{name}/estimate-only"), |b| {
                     b.iter(|| m.estimator().estimate_operation(black_box(&op), &mut es))
+                });
+                cpu_time(&format!("diagnose {name}/estimate-only"), || {
+                    let _ = black_box(m.estimator().estimate_operation(black_box(&op), &mut es));
                 });
             }
         }
@@ -127,6 +179,11 @@ fn bench(c: &mut Criterion) {
                     parse_stroke_csv(black_box(bb), path, &mut out).expect("parse");
                 }
             })
+        });
+        cpu_time(&format!("parse_operation_csv {name}"), || {
+            for bb in &bytes {
+                parse_stroke_csv(black_box(bb), path, &mut out).expect("parse");
+            }
         });
     }
     g.finish();

@@ -26,9 +26,16 @@ The paper's experiment (section 5), on doorwatch's simulated test rig (docs/simu
 
 Everything is left in the output folder: train/, test/, unknown/ (datasets), model.json, \
 report/index.html, and the printed tables in summary.txt. The same seed gives the same \
-data and the same tables. --quick runs small sizes (about 10 s) for a smoke test.
+data and the same tables. --quick runs small sizes (about 10 s) for a smoke test. The method, the \
+choices behind the defaults and the measured figures are in docs/pipeline.md.
 
-Then try the service on the demo model:
+  doorwatch demo                                 # ./doorwatch-demo, seed 1
+  doorwatch demo --out /tmp/demo7 --seed 7       # another draw of the experiment
+  doorwatch demo --quick --threads 1             # a smoke test on one core
+
+Then look at the report and try the service on the demo model:
+  open ./doorwatch-demo/report/index.html
+  doorwatch evaluate ./doorwatch-demo/test --model ./doorwatch-demo/model.json --method paper
   doorwatch serve --model ./doorwatch-demo/model.json";
 
 /// Arguments of `doorwatch demo`.

@@ -3,11 +3,12 @@
 //! the torque constant, CSV quoting).
 
 use super::common::{Format, progress};
+use crate::fleet::{self, Job, Tally};
 use anyhow::{Context, bail};
 use doorwatch::Operation;
 use doorwatch::dataset::{
-    Answer, DatasetError, OnError, ReadOptions, ReadScratch, SizeHint, Source, parse_answers_csv,
-    read_file_into,
+    Answer, DatasetError, OnError, ReadOptions, ReadScratch, SizeHint, Source, SourceKind,
+    parse_answers_csv, read_file_into,
 };
 use doorwatch::diagnose::{
     Diagnosis, DoorModel, Method, MethodOutcome, OperationParams, Scratch, Verdict,
@@ -39,7 +40,17 @@ top_contributor (largest reconstruction-based contribution), rules (matched rule
 class distances, ` | `-separated), reason. `--format jsonl` writes the full diagnosis \
 objects the service answers (with the contributions).
 
+A fleet archive (a folder of dataset folders, or a Parquet archive, docs/format.md) or \
+--out FILE streams: bounded memory, all cores, a progress bar with rate and ETA, rows in \
+input order (archives: with a leading `dataset` column), and a journal (FILE.journal) so \
+that an interrupted --out run goes on with --resume without redoing finished work. \
+Streaming writes csv or jsonl.
+
+The method is described in docs/pipeline.md.
+
   doorwatch diagnose rig/ --model model.json > diagnoses.csv
+  doorwatch diagnose fleet-archive/ --model model.json --out diagnoses.csv   # Ctrl-C, then:
+  doorwatch diagnose fleet-archive/ --model model.json --out diagnoses.csv --resume
   doorwatch diagnose rig/ --model model.json --format table
   doorwatch diagnose ops.jsonl --model model.json --method paper --format jsonl";
 
@@ -65,6 +76,20 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Write the rows to FILE (csv or jsonl), streaming with bounded memory and a
+    /// journal (FILE.journal) so that an interrupted run can be resumed with --resume.
+    /// Archives (folders of datasets, Parquet files) always stream.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Go on with an interrupted `--out FILE` run: keep the rows it finished, do the rest.
+    #[arg(long, requires = "out")]
+    pub resume: bool,
+    /// Replace an existing --out FILE (or discard an interrupted run of it).
+    #[arg(long, requires = "out", conflicts_with = "resume")]
+    pub force: bool,
+    /// Seconds between checkpoints of the --out journal (0: after every round).
+    #[arg(long, value_name = "SECONDS", default_value_t = 2.0)]
+    pub checkpoint: f64,
 }
 
 pub(crate) fn parse_method(s: &str) -> Result<Method, String> {
@@ -415,9 +440,125 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     with_threads(threads, move || run_inner(args))
 }
 
+/// `doorwatch diagnose` as a fleet job: one row per operation.
+struct DiagnoseJob {
+    model: DoorModel,
+    format: Format,
+    /// A digest of the model file's content, for `--resume`.
+    model_digest: u64,
+}
+
+impl Job for DiagnoseJob {
+    type Scratch = Scratch;
+
+    fn scratch(&self) -> Scratch {
+        Scratch::new()
+    }
+
+    fn header(&self, with_dataset: bool) -> String {
+        match self.format {
+            Format::Csv => format!(
+                "{}{}\n",
+                if with_dataset { "dataset," } else { "" },
+                csv_header()
+            ),
+            _ => String::new(),
+        }
+    }
+
+    fn process(
+        &self,
+        op: &Operation,
+        dataset: Option<&str>,
+        scratch: &mut Scratch,
+        out: &mut Vec<u8>,
+    ) -> Tally {
+        let d = self.model.diagnose_with(op, scratch);
+        if self.format == Format::Csv {
+            if let Some(ds) = dataset {
+                out.extend_from_slice(csv_field(ds).as_bytes());
+                out.push(b',');
+            }
+            out.extend_from_slice(csv_row(&d).as_bytes());
+        } else {
+            let mut v = serde_json::to_value(&d).unwrap_or_default();
+            if let (Some(ds), Some(m)) = (dataset, v.as_object_mut()) {
+                m.insert("dataset".into(), serde_json::json!(ds));
+            }
+            out.extend_from_slice(v.to_string().as_bytes());
+        }
+        out.push(b'\n');
+        Tally {
+            rows: 1,
+            failed: u64::from(d.verdict == Verdict::Undetermined),
+            ..Tally::default()
+        }
+    }
+
+    fn fingerprint(&self) -> String {
+        format!(
+            "doorwatch {} diagnose; format {:?}; method {}; model digest {:016x}",
+            env!("CARGO_PKG_VERSION"),
+            self.format,
+            self.model.method(),
+            self.model_digest
+        )
+    }
+}
+
+/// `diagnose` over an archive, a Parquet file, or with `--out`: the fleet runner.
+fn run_streaming(
+    args: &Args,
+    source: &Source,
+    opts: &ReadOptions,
+    model: DoorModel,
+) -> anyhow::Result<()> {
+    if !matches!(args.format, Format::Csv | Format::Jsonl) {
+        bail!(
+            "archives and --out stream their rows: use --format csv or --format jsonl (not {:?})",
+            args.format
+        );
+    }
+    if !(args.checkpoint.is_finite() && args.checkpoint >= 0.0) {
+        bail!(
+            "--checkpoint: expected seconds ≥ 0, found {}",
+            args.checkpoint
+        );
+    }
+    super::estimate::note_unread(source);
+    // The model's own serialisation (settings, references, limits, rules) and the
+    // method chosen: a resumed run must use the same model.
+    let model_digest = {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        model.to_json().hash(&mut h);
+        h.finish()
+    };
+    let job = DiagnoseJob {
+        model,
+        format: args.format,
+        model_digest,
+    };
+    let output = fleet::Output {
+        path: args.out.clone(),
+        resume: args.resume,
+        force: args.force,
+        checkpoint: std::time::Duration::from_secs_f64(args.checkpoint),
+    };
+    let summary = fleet::run(source, opts, &job, &output, "diagnose")?;
+    fleet::report(&summary, &output, "diagnose");
+    if summary.tally.rows == 0 {
+        bail!("no operations to diagnose");
+    }
+    Ok(())
+}
+
 fn run_inner(args: Args) -> anyhow::Result<()> {
     let model = load_model(&args.model, args.method)?;
     let (source, opts) = open_source(&args.dataset, args.skip_bad)?;
+    if args.out.is_some() || matches!(source.kind(), SourceKind::Archive | SourceKind::Parquet) {
+        return run_streaming(&args, &source, &opts, model);
+    }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     match args.format {

@@ -39,6 +39,9 @@ speed and power-rate traces per class) and DIR/index.html with the tables — \
 self-contained, offline. --records FILE writes one CSV row per operation (truth, \
 verdict, each method's class, SPE, T²).
 
+The method and the measured figures (both simulators, every method) are in \
+docs/pipeline.md.
+
   doorwatch evaluate rig-test/ --model model.json
   doorwatch evaluate rig-test/ --model model.json --report report/
   doorwatch evaluate blind/ --model model.json --answers answers.csv --format json";

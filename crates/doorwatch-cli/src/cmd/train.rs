@@ -23,17 +23,20 @@ sample data\") with the corrections of NOTES.md:
   3. The six relative offsets x/x_ref − 1 (Table 2: J_c, alpha_c, beta_c, J_o, alpha_o, \
      beta_o) and the PCA model of the healthy ones with its SPE, T² and φ limits. \
      Default α = 0.999 and the rule `spe-or-t2` (eq. 17): measured false alarms ≤ 1 % on \
-     healthy test data of two independent simulators (α = 0.99 gave 2–3 %).
+     healthy test data of two independent simulators (α = 0.99 gave 1.5–7 %).
   4. Every identification method, trained on the labelled fault operations only (PCA \
      decides whether, identification which):
-       signature  (default, `best`) the offsets plus the order spectrum of the torque \
-                  residual (friction ripple per stroke length: roller flat spots, nut \
-                  wear), each class a ray from healthy with a severity-scaled scatter; a \
-                  fault no class explains (χ² test at 0.999) is `unknown`;
-       paper      power-change-rate angle features (eq. 18, opening stroke, D = 10), \
-                  dynamic hierarchical clustering (3 levels), rough-set reduct rules; \
-                  `unknown` when no rule matches;
-       centroid   nearest class centroid of the standardized offsets (a baseline).
+
+  signature (the default, also called `best`): the offsets plus the order spectrum of the \
+  torque residual (friction ripple per stroke length: roller flat spots, nut wear), each \
+  class a ray from healthy with a severity-scaled scatter; a fault no class explains (χ² \
+  test at 0.999) is `unknown`.
+
+  paper: power-change-rate angle features (eq. 18, opening stroke, D = 10), dynamic \
+  hierarchical clustering (3 levels), rough-set reduct rules; `unknown` when no rule \
+  matches.
+
+  centroid: the nearest class centroid of the standardized offsets (a baseline).
 
 Labels come from the manifest's `label` column; --answers FILE (operation_id,label,severity) \
 overrides them; when no operation has a label and the dataset has an answers.csv, that \
@@ -43,7 +46,9 @@ constant is --torque-constant, else dataset.toml's torque_constant, else 1.0 (pa
 per unit torque constant; the offsets do not depend on it).
 
 Every setting can be given in a TOML file (--config; --print-config shows them all with \
-their defaults); the options below override it.
+their defaults); the command-line options (--alpha, --rule, …) override it.
+
+The method, the choice of every default and the measured figures are in docs/pipeline.md.
 
   doorwatch train rig-train/ --out model.json
   doorwatch train rig-train/ --out model.json --method paper --alpha 0.995

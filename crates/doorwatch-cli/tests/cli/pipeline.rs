@@ -361,3 +361,157 @@ fn demo_quick_runs_end_to_end() {
         .stderr_has("not a doorwatch demo folder");
     assert!(foreign.join("precious.txt").is_file());
 }
+
+#[test]
+fn diagnose_streams_archives_and_out_files_like_a_single_dataset() {
+    let e = experiment();
+    let tmp = TempDir::new("pipeline-fleet");
+    let plain = doorwatch(["diagnose", &e.test(), "--model", &e.model()])
+        .success()
+        .stdout();
+    assert_eq!(plain.lines().count(), 1 + 36, "{plain}");
+    // --out streams through the fleet runner: the same bytes as standard output.
+    let out = tmp.join("diagnoses.csv");
+    let out_s = out.display().to_string();
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+    ])
+    .success()
+    .stderr_has("36 operation(s), 36 row(s)");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), plain);
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+    ])
+    .failure()
+    .stderr_has("--force");
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+        "--resume",
+    ])
+    .failure()
+    .stderr_has("nothing to resume");
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+        "--format",
+        "table",
+    ])
+    .failure()
+    .stderr_has("--format csv or --format jsonl");
+    // An archive of two datasets: a leading `dataset` column, each member's rows as the
+    // member alone gives them.
+    let arch = tmp.join("archive");
+    copy_dir(&e.dir.join("test"), &arch.join("day-1"));
+    copy_dir(&e.dir.join("test"), &arch.join("day-2"));
+    let a = arch.display().to_string();
+    let run = doorwatch(["diagnose", &a, "--model", &e.model()]).success();
+    let text = run.stdout();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().map(String::from),
+        Some(format!("dataset,{}", plain.lines().next().unwrap()))
+    );
+    for member in ["day-1", "day-2"] {
+        let rows: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix(&format!("{member},")))
+            .collect();
+        let want: Vec<&str> = plain.lines().skip(1).collect();
+        assert_eq!(rows, want, "member {member}");
+    }
+    let jl = doorwatch(["diagnose", &a, "--model", &e.model(), "--format", "jsonl"])
+        .success()
+        .stdout();
+    assert_eq!(jl.lines().count(), 72);
+    for l in jl.lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        assert!(v["dataset"].is_string() && v["verdict"].is_string(), "{l}");
+    }
+}
+
+#[test]
+fn an_interrupted_diagnose_resumes_to_the_uninterrupted_output() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let e = experiment();
+    let tmp = TempDir::new("pipeline-resume");
+    let want = doorwatch(["diagnose", &e.test(), "--model", &e.model()])
+        .success()
+        .stdout();
+    let out = tmp.join("d.csv");
+    let out_s = out.display().to_string();
+    let journal = tmp.join("d.csv.journal");
+    let checkpoints = || {
+        std::fs::read_to_string(&journal)
+            .map(|t| t.lines().filter(|l| l.contains("\"cursor\"")).count())
+            .unwrap_or(0)
+    };
+    // One thread, a checkpoint after every round, a pause between rounds: killed midway.
+    let mut child = Command::new(crate::util::bin())
+        .args(["diagnose", &e.test(), "--model", &e.model()])
+        .args(["--out", &out_s, "--checkpoint", "0"])
+        .env("RAYON_NUM_THREADS", "1")
+        .env("DOORWATCH_FLEET_DELAY_MS", "150")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn doorwatch");
+    let t0 = Instant::now();
+    while checkpoints() < 2 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoints");
+        assert!(
+            child.try_wait().expect("wait").is_none(),
+            "finished before it was killed"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().expect("kill");
+    let _ = child.wait();
+    assert!(!out.exists());
+    // Another identification method is another output: refused.
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+        "--resume",
+        "--method",
+        "paper",
+    ])
+    .failure()
+    .stderr_has("other settings");
+    doorwatch([
+        "diagnose",
+        &e.test(),
+        "--model",
+        &e.model(),
+        "--out",
+        &out_s,
+        "--resume",
+    ])
+    .success()
+    .stderr_has("resuming")
+    .stderr_has("36 operation(s), 36 row(s)");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), want);
+}

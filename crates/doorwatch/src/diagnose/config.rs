@@ -334,8 +334,10 @@ pub struct TrainConfig {
     /// Fewest healthy operations of a setting for a reference of its own. Default 5.
     pub min_setting_size: usize,
     /// PCA detection on the six offsets. Default: `cpv:0.9`, α = 0.999 (measured: false
-    /// alarms ≤ 1 % on both simulators, where α = 0.99 with `spe-or-t2` gave 2–3 %),
-    /// rule `spe-or-t2` (eq. 17).
+    /// alarms ≤ 1 % on both simulators, where α = 0.99 with `spe-or-t2` gave 1.5–7 %),
+    /// rule `spe-or-t2` (eq. 17). A `[pca]` table that sets some keys keeps these
+    /// defaults for the others (not [`PcaConfig::default`]'s α = 0.99).
+    #[serde(deserialize_with = "pca_with_train_defaults")]
     pub pca: PcaConfig,
     /// The method whose answer is the diagnosis' `class`. Default `signature`.
     pub method: Method,
@@ -364,6 +366,21 @@ impl Default for TrainConfig {
             paper: PaperConfig::default(),
         }
     }
+}
+
+/// Reads a `[pca]` table over the training defaults of [`TrainConfig::default`]: the keys
+/// given replace those of the default, the others keep it (serde's own default for a
+/// partial table would be [`PcaConfig::default`], whose α is 0.99).
+fn pca_with_train_defaults<'de, D: serde::Deserializer<'de>>(d: D) -> Result<PcaConfig, D::Error> {
+    use serde::de::Error;
+    let serde_json::Value::Object(given) = serde_json::Value::deserialize(d)? else {
+        return Err(D::Error::custom("`pca` must be a table of PCA settings"));
+    };
+    let mut base = serde_json::to_value(TrainConfig::default().pca).map_err(D::Error::custom)?;
+    if let serde_json::Value::Object(b) = &mut base {
+        b.extend(given);
+    }
+    serde_json::from_value(base).map_err(|e| D::Error::custom(format!("pca: {e}")))
 }
 
 impl TrainConfig {
@@ -473,6 +490,20 @@ mod tests {
                 other => panic!("{field}: expected a Config error, got {other:?}"),
             }
         }
+    }
+
+    #[test]
+    fn a_partial_pca_table_keeps_the_training_defaults() {
+        let c = TrainConfig::from_toml_str("[pca]\nrule = \"phi\"").unwrap();
+        assert_eq!(c.pca.rule, AlarmRule::Phi);
+        assert_eq!(c.pca.alpha, TrainConfig::default().pca.alpha);
+        assert_eq!(c.pca.alpha, 0.999);
+        let c = TrainConfig::from_toml_str("[pca]\nalpha = 0.99").unwrap();
+        assert_eq!(c.pca.rule, AlarmRule::SpeOrT2);
+        assert_eq!(c.pca.alpha, 0.99);
+        let e = TrainConfig::from_toml_str("[pca]\nalhpa = 0.99").unwrap_err();
+        assert!(e.to_string().contains("alhpa"), "{e}");
+        assert!(TrainConfig::from_toml_str("pca = 3").is_err());
     }
 
     #[test]

@@ -20,7 +20,7 @@
 //!    `J_c, α_c, β_c, J_o, α_o, β_o`.
 //! 4. **PCA detection** ([`crate::detect`], eqs. 8–17 corrected) on the healthy offsets;
 //!    default α = 0.999 and the eq. (17) rule `spe-or-t2`: at α = 0.99 the two limits
-//!    together gave 2–3 % false alarms on healthy test data of both simulators, at 0.999
+//!    together gave 1.5–7 % false alarms on healthy test data of both simulators, at 0.999
 //!    0–1 %, with every fault of the test sets still detected.
 //! 5. **Identification**, every method trained (see [`Method`]); the labelled fault
 //!    operations only, as NOTES.md explains (PCA decides whether, identification which):

@@ -198,11 +198,21 @@ impl Signature {
         let scale = 1.0 / (be * t2);
         angle.clear();
         rho.clear();
+        // The angle range is tracked here (plain comparisons: `f64::min`'s NaN handling
+        // made a separate pass cost as much as the residual itself).
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for &(a, b) in runs.iter() {
             lif.for_each_row(theta, current, a..b, |row| {
                 // Oriented frame: θ̃ = sθ, ĩ = s i (the LIF is linear).
                 let r = s * (jj * row.g2 - kt * row.g0 + al * row.g1) * scale + 1.0;
-                angle.push(s * theta[row.k - l]);
+                let th = s * theta[row.k - l];
+                if th < lo {
+                    lo = th;
+                }
+                if th > hi {
+                    hi = th;
+                }
+                angle.push(th);
                 rho.push(r);
             });
         }
@@ -212,11 +222,6 @@ impl Signature {
                 rho.len(),
                 2 * nb.min(64)
             )));
-        }
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for &a in angle.iter() {
-            lo = lo.min(a);
-            hi = hi.max(a);
         }
         let span = hi - lo;
         let travel = (stroke.angle_rad[n0 - 1] - stroke.angle_rad[0]).abs();
@@ -306,8 +311,13 @@ fn motion_runs(
     }
     let (mut tmin, mut tmax) = (f64::INFINITY, f64::NEG_INFINITY);
     for &t in theta {
-        tmin = tmin.min(s * t);
-        tmax = tmax.max(s * t);
+        let v = s * t;
+        if v < tmin {
+            tmin = v;
+        }
+        if v > tmax {
+            tmax = v;
+        }
     }
     let ez = 0.03 * (tmax - tmin);
     let thr = 0.1 * peak * 2.0 * m as f64 * ts;
