@@ -5,8 +5,8 @@ variables, on one core (run with OPENBLAS_NUM_THREADS=1; bench/pca/run.sh does).
 
 Writes train.f64 / test.f64 (little-endian float64, row-major) into --dir so that the
 criterion benchmark (crates/doorwatch/benches/detect.rs) scores the very same numbers,
-and prints a JSON line of timings (best of --repeat runs, seconds): wall clock and the
-on-CPU time of the (single) computing thread.
+and prints a JSON line of timings (seconds, over --repeat runs): best and median wall
+clock, best and median on-CPU time of the (single) computing thread.
 """
 import argparse
 import json
@@ -77,10 +77,10 @@ def main():
             out = fn(T)
             wall.append(time.perf_counter() - t0)
             cpu.append(time.thread_time() - c0)
-        return min(wall), min(cpu), out
+        return min(wall), min(cpu), float(np.median(wall)), float(np.median(cpu)), out
 
-    t_sk, c_sk, a = best(sklearn_stats)
-    t_np, c_np, b = best(numpy_stats)
+    t_sk, c_sk, mt_sk, mc_sk, a = best(sklearn_stats)
+    t_np, c_np, mt_np, mc_np, b = best(numpy_stats)
     assert np.allclose(a[0], b[0], rtol=1e-9, atol=1e-12) and np.allclose(a[1], b[1], rtol=1e-9)
     print(
         json.dumps(
@@ -90,6 +90,10 @@ def main():
                 numpy_s=t_np,
                 sklearn_cpu_s=c_sk,
                 numpy_cpu_s=c_np,
+                sklearn_median_s=mt_sk,
+                numpy_median_s=mt_np,
+                sklearn_median_cpu_s=mc_sk,
+                numpy_median_cpu_s=mc_np,
                 faults=int(a[3].sum()),
                 openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS"),
             )

@@ -23,17 +23,17 @@ echo "$OUT" | grep -E "cpu-time|pca_score/|time:|thrpt:" || true
 "$PY" - "$TARGET" "$PEER" "$OUT" <<'PYEOF'
 import json, re, sys, pathlib
 target, peer, out = pathlib.Path(sys.argv[1]), json.loads(sys.argv[2]), sys.argv[3]
-cpu = {m[0]: float(m[1]) * 1e-3 for m in re.findall(r"cpu-time pca_score/(\S+) ([0-9.]+) ms", out)}
+cpu = {m[0]: float(m[1]) * 1e-3 for m in re.findall(r"cpu-time pca_score/(\S+) median_ms ([0-9.]+)", out)}
 def est(name):
     p = target / "criterion" / "pca_score" / name / "new" / "estimates.json"
     return json.loads(p.read_text())["median"]["point_estimate"] * 1e-9
 dw = est("stats_1e6x6")
 dwc = est("stats_and_contributions_1e6x6")
 c_dw, c_dwc = cpu.get("stats_1e6x6", float("nan")), cpu.get("stats_and_contributions_1e6x6", float("nan"))
-print(f"rows: {peer['rows']}; wall = criterion median / Python best of 7; cpu = best of 7 on-CPU time of the thread")
+print(f"rows: {peer['rows']}; wall = criterion median / Python best of 7; cpu = median of 7 (Python) or 9 (doorwatch) on-CPU times of the thread")
 print(f"{'':34}{'wall ms':>9}{'cpu ms':>9}{'cpu / doorwatch stats':>23}")
 print(f"{'doorwatch stats':34}{dw*1e3:9.1f}{c_dw*1e3:9.1f}{1.0:23.2f}")
 print(f"{'doorwatch stats + contributions':34}{dwc*1e3:9.1f}{c_dwc*1e3:9.1f}{c_dwc/c_dw:23.2f}")
-print(f"{'scikit-learn PCA + numpy':34}{peer['sklearn_s']*1e3:9.1f}{peer['sklearn_cpu_s']*1e3:9.1f}{peer['sklearn_cpu_s']/c_dw:23.2f}")
-print(f"{'numpy only':34}{peer['numpy_s']*1e3:9.1f}{peer['numpy_cpu_s']*1e3:9.1f}{peer['numpy_cpu_s']/c_dw:23.2f}")
+print(f"{'scikit-learn PCA + numpy':34}{peer['sklearn_s']*1e3:9.1f}{peer['sklearn_median_cpu_s']*1e3:9.1f}{peer['sklearn_median_cpu_s']/c_dw:23.2f}")
+print(f"{'numpy only':34}{peer['numpy_s']*1e3:9.1f}{peer['numpy_median_cpu_s']*1e3:9.1f}{peer['numpy_median_cpu_s']/c_dw:23.2f}")
 PYEOF

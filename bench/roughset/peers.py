@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Python rough-set peers on the benchmark tables (tables/*.csv).
 
-  python peers.py PEER TABLE.csv   -> prints one JSON line {peer, table, seconds, reducts}
+  python peers.py PEER TABLE.csv   -> prints one JSON line {peer, table, seconds, cpu_seconds, reducts}
 
 PEER is
   rough-theory : rough-theory 0.0.3, `RoughDecisions.find_reducts(C, relative_to={d})`,
@@ -34,10 +34,10 @@ def rough_theory(rows, attrs):
         for k, r in enumerate(rows):
             part.setdefault(r[a], set()).add(k)
         kb.add_parent_relation(a, tuple(part.values()))
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     red = kb.find_reducts(set(attrs), relative_to={"d"})
-    dt = time.perf_counter() - t
-    return dt, sorted(sorted(r, key=lambda a: int(a[1:])) for r in red)
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+    return dt, dc, sorted(sorted(r, key=lambda a: int(a[1:])) for r in red)
 
 
 def rst_tools(rows, attrs):
@@ -45,18 +45,18 @@ def rst_tools(rows, attrs):
     from rst_tools.models.roughsets import QuickReduct, RoughSets
 
     df = pd.DataFrame(rows)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     red = QuickReduct(RoughSets(df)).reduct(attrs, "d")
-    dt = time.perf_counter() - t
-    return dt, [sorted(red, key=lambda a: int(a[1:]))]
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+    return dt, dc, [sorted(red, key=lambda a: int(a[1:]))]
 
 
 def main():
     peer, path = sys.argv[1], sys.argv[2]
     rows, attrs = load(path)
     fn = {"rough-theory": rough_theory, "rst-tools": rst_tools}[peer]
-    dt, reducts = fn(rows, attrs)
-    print(json.dumps({"peer": peer, "table": path, "seconds": dt, "reducts": reducts}))
+    dt, dc, reducts = fn(rows, attrs)
+    print(json.dumps({"peer": peer, "table": path, "seconds": dt, "cpu_seconds": dc, "reducts": reducts}))
 
 
 if __name__ == "__main__":

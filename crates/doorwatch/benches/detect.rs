@@ -6,6 +6,10 @@
 //! from `train.f64` and `test.f64` there (little-endian f64, row-major, 6 columns, written
 //! by `bench/pca/peer.py`), so that `bench/pca/run.sh` times doorwatch and
 //! scikit-learn/numpy on the same numbers; otherwise they are generated from a fixed seed.
+//!
+//! Before criterion's (wall-clock) measurement, the median **on-CPU** time of 9 runs of
+//! each is printed as `cpu-time pca_score/NAME median_ms X` (the figure
+//! `bench/peers/run.sh` quotes). `DOORWATCH_BENCH_CPU_ONLY=1` prints only those lines.
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use doorwatch::detect::{Components, PcaConfig, PcaModel};
@@ -58,22 +62,38 @@ fn data() -> (Vec<f64>, Vec<f64>) {
     }
 }
 
-/// On-CPU time of the calling thread, ns (`/proc/thread-self/schedstat`), so that a
-/// figure measured on a shared machine is not inflated by time spent waiting for a core.
+/// On-CPU time of the calling thread, ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
+/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which lags by up to a
+/// scheduler tick while the thread runs).
 fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
 }
 
-/// Best on-CPU time of `reps` runs of `f`, ms.
-fn best_cpu_ms(reps: usize, mut f: impl FnMut()) -> Option<f64> {
-    let mut best = f64::INFINITY;
+/// Median on-CPU time of `reps` runs of `f`, ms.
+fn median_cpu_ms(reps: usize, mut f: impl FnMut()) -> Option<f64> {
+    let mut v = Vec::with_capacity(reps);
     for _ in 0..reps {
         let t0 = thread_cpu_ns()?;
         f();
-        best = best.min((thread_cpu_ns()? - t0) as f64 * 1e-6);
+        v.push((thread_cpu_ns()? - t0) as f64 * 1e-6);
     }
-    Some(best)
+    v.sort_by(f64::total_cmp);
+    v.get(reps / 2).copied()
 }
 
 fn bench(c: &mut Criterion) {
@@ -89,12 +109,12 @@ fn bench(c: &mut Criterion) {
     let mut scratch = model.scratch();
     let mut out = Vec::with_capacity(rows);
     let mut contrib = model.contributions_buffer();
-    let stats_cpu = best_cpu_ms(7, || {
+    let stats_cpu = median_cpu_ms(9, || {
         model
             .score_batch_into(black_box(&test), &mut scratch, &mut out)
             .expect("score");
     });
-    let full_cpu = best_cpu_ms(7, || {
+    let full_cpu = median_cpu_ms(9, || {
         for x in black_box(&test).chunks_exact(M) {
             let s = model
                 .score_with_contributions_into(x, &mut scratch, &mut contrib)
@@ -103,8 +123,11 @@ fn bench(c: &mut Criterion) {
         }
     });
     if let (Some(a), Some(b)) = (stats_cpu, full_cpu) {
-        println!("cpu-time pca_score/stats_1e6x6 {a:.2} ms (best of 7, {rows} rows)");
-        println!("cpu-time pca_score/stats_and_contributions_1e6x6 {b:.2} ms (best of 7)");
+        println!("cpu-time pca_score/stats_1e6x6 median_ms {a:.3} rows {rows}");
+        println!("cpu-time pca_score/stats_and_contributions_1e6x6 median_ms {b:.3} rows {rows}");
+    }
+    if std::env::var_os("DOORWATCH_BENCH_CPU_ONLY").is_some() {
+        return;
     }
     let mut g = c.benchmark_group("pca_score");
     g.sample_size(20);

@@ -3,6 +3,11 @@
 //! Run: `cargo bench -p doorwatch --bench identify`. The rough-set benchmarks use the
 //! tables of `bench/roughset/tables/` (200 objects × 12 attributes), the same files the
 //! Python peers of `bench/roughset/run.sh` read.
+//!
+//! Before criterion's (wall-clock) measurement, the median **on-CPU** time of every
+//! table's exact reducts is printed as `cpu-time reducts/exact/TABLE median_ms X` (the
+//! figure `bench/peers/run.sh` quotes). `DOORWATCH_BENCH_CPU_ONLY=1` prints only those
+//! lines and skips the criterion runs.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use doorwatch::dataset::Stroke;
@@ -31,10 +36,60 @@ fn tables() -> Vec<(String, DecisionTable)> {
     out
 }
 
+/// On-CPU time of the calling thread, ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
+/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which lags by up to a
+/// scheduler tick while the thread runs).
+fn thread_cpu_ns() -> Option<u64> {
+    #[repr(C)]
+    struct Timespec {
+        tv_sec: i64,
+        tv_nsec: i64,
+    }
+    unsafe extern "C" {
+        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
+    }
+    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+    let mut ts = Timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
+    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
+}
+
+/// Median on-CPU time of `reps` runs of `f`, ms.
+fn median_cpu_ms(reps: usize, mut f: impl FnMut()) -> Option<f64> {
+    let mut v = Vec::with_capacity(reps);
+    for _ in 0..reps {
+        let t0 = thread_cpu_ns()?;
+        f();
+        v.push((thread_cpu_ns()? - t0) as f64 * 1e-6);
+    }
+    v.sort_by(f64::total_cmp);
+    v.get(reps / 2).copied()
+}
+
+fn cpu_only() -> bool {
+    std::env::var_os("DOORWATCH_BENCH_CPU_ONLY").is_some()
+}
+
 fn roughset(c: &mut Criterion) {
     let lim = ReductLimits::default();
+    let tables = tables();
+    for (name, t) in &tables {
+        if let Some(ms) = median_cpu_ms(21, || {
+            black_box(t.reducts(&lim).unwrap());
+        }) {
+            let n = t.reducts(&lim).map(|r| r.len()).unwrap_or(0);
+            println!("cpu-time reducts/exact/{name} median_ms {ms:.4} reducts {n}");
+        }
+    }
+    if cpu_only() {
+        return;
+    }
     let mut g = c.benchmark_group("reducts");
-    for (name, t) in tables() {
+    for (name, t) in tables {
         g.bench_function(format!("exact/{name}"), |b| {
             b.iter(|| black_box(t.reducts(&lim).unwrap()))
         });
@@ -69,6 +124,9 @@ fn stroke(n: usize) -> Stroke {
 }
 
 fn features(c: &mut Criterion) {
+    if cpu_only() {
+        return;
+    }
     let pr = PowerRate::new(PowerRateConfig::default()).unwrap();
     let s = stroke(750);
     let mut scratch = FeatureScratch::default();

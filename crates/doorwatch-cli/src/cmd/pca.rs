@@ -167,6 +167,23 @@ fn shown(s: &str) -> String {
     }
 }
 
+/// The lines of `text` with their 1-based numbers, without the `\n` and a final `\r`
+/// (`str::split('\n')` compares every match through `memcmp`: slow on big tables).
+fn split_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    let mut rest = Some(text);
+    let mut number = 0;
+    std::iter::from_fn(move || {
+        let r = rest?;
+        let (line, next) = match memchr::memchr(b'\n', r.as_bytes()) {
+            Some(p) => (&r[..p], Some(&r[p + 1..])),
+            None => (r, None),
+        };
+        rest = next;
+        number += 1;
+        Some((number, line.strip_suffix('\r').unwrap_or(line)))
+    })
+}
+
 fn header_fields(line: &str) -> Vec<String> {
     line.split(',')
         .map(|f| {
@@ -194,10 +211,7 @@ fn read_table(
             .count();
         cell_err(path, line, 1, "invalid UTF-8: the table must be UTF-8 text")
     })?;
-    let mut lines = text
-        .split('\n')
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.strip_suffix('\r').unwrap_or(l)));
+    let mut lines = split_lines(text);
     let (_, head) = lines.next().unwrap_or((1, ""));
     if head.trim().is_empty() {
         bail!(
@@ -227,62 +241,90 @@ fn read_table(
         values: Vec::new(),
         texts: Vec::new(),
     };
-    let rest: Vec<(usize, &str)> = lines.collect();
-    // Trailing empty lines (the final newline, blank lines at the end) are not rows.
-    let end = rest
-        .iter()
-        .rposition(|(_, l)| !l.trim().is_empty())
-        .map_or(0, |p| p + 1);
-    let mut fields: Vec<&str> = Vec::with_capacity(width);
-    let pb = progress(end as u64, "reading");
-    for (k, &(ln, l)) in rest[..end].iter().enumerate() {
+    // Where each column's cell goes: `Some((true, k))` the k-th numeric value of the
+    // row, `Some((false, k))` the k-th text, `None` ignored.
+    let mut role: Vec<Option<(bool, usize)>> = vec![None; width];
+    for (k, &c) in numeric.iter().enumerate() {
+        role[c] = Some((true, k));
+    }
+    for (k, &c) in textual.iter().enumerate() {
+        role[c] = Some((false, k));
+    }
+    let mut row_values = vec![0.0f64; numeric.len()];
+    let mut row_texts = vec![""; textual.len()];
+    let body_len = (text.len() - head.len()) as u64;
+    let pb = progress(body_len, "reading");
+    let mut done_bytes = 0u64;
+    // A blank line is an error unless only blank lines follow it (the final newline).
+    let mut blank: Option<usize> = None;
+    for (k, (ln, l)) in lines.enumerate() {
+        done_bytes += l.len() as u64 + 1;
         if k % 65536 == 0 {
-            pb.set_position(k as u64);
+            pb.set_position(done_bytes);
         }
         if l.trim().is_empty() {
+            blank.get_or_insert(ln);
+            continue;
+        }
+        if let Some(b) = blank {
             return Err(cell_err(
                 path,
-                ln,
+                b,
                 1,
                 format!("empty line; expected {width} comma-separated fields"),
             ));
         }
-        fields.clear();
-        fields.extend(l.split(','));
-        if fields.len() != width {
-            return Err(cell_err(
-                path,
-                ln,
-                fields.len().min(width) + 1,
-                format!("{} fields, the header has {width}", fields.len()),
-            ));
-        }
-        for &c in &numeric {
-            let raw = fields[c].trim();
-            let name = &t.header[c];
-            if raw.is_empty() {
+        let mut col = 0;
+        let bytes = l.as_bytes();
+        let mut start = 0;
+        loop {
+            // `,` is ASCII, so byte positions of commas are char boundaries.
+            let end = memchr::memchr(b',', &bytes[start..]).map_or(bytes.len(), |p| start + p);
+            let raw = &l[start..end];
+            if col == width {
+                let n = l.split(',').count();
                 return Err(cell_err(
                     path,
                     ln,
-                    c + 1,
-                    format!("`{name}`: empty cell; expected a finite number"),
+                    width + 1,
+                    format!("{n} fields, the header has {width}"),
                 ));
             }
-            match raw.parse::<f64>() {
-                Ok(v) if v.is_finite() => t.values.push(v),
-                _ => {
-                    return Err(cell_err(
-                        path,
-                        ln,
-                        c + 1,
-                        format!("`{name}`: expected a finite number, found {}", shown(raw)),
-                    ));
+            match role[col] {
+                Some((true, slot)) => {
+                    let raw = raw.trim();
+                    match fast_float2::parse::<f64, _>(raw) {
+                        Ok(v) if v.is_finite() => row_values[slot] = v,
+                        _ => {
+                            let name = &t.header[col];
+                            let msg = if raw.is_empty() {
+                                format!("`{name}`: empty cell; expected a finite number")
+                            } else {
+                                format!("`{name}`: expected a finite number, found {}", shown(raw))
+                            };
+                            return Err(cell_err(path, ln, col + 1, msg));
+                        }
+                    }
                 }
+                Some((false, slot)) => row_texts[slot] = raw.trim(),
+                None => {}
             }
+            col += 1;
+            if end == bytes.len() {
+                break;
+            }
+            start = end + 1;
         }
-        for &c in &textual {
-            t.texts.push(fields[c].trim().to_string());
+        if col != width {
+            return Err(cell_err(
+                path,
+                ln,
+                col + 1,
+                format!("{col} fields, the header has {width}"),
+            ));
         }
+        t.values.extend_from_slice(&row_values);
+        t.texts.extend(row_texts.iter().map(|s| s.to_string()));
         t.lines.push(ln);
     }
     pb.finish_and_clear();

@@ -245,6 +245,7 @@ impl<const M: usize, const L: usize> Kernel<M, L> {
 
     /// Scores the rows of `data` (`width` values each) into `out`; a row whose
     /// statistics are not finite is handed to `slow` (which returns its error).
+    #[inline(always)]
     fn run(
         &self,
         model: &PcaModel,
@@ -295,8 +296,40 @@ impl<const M: usize, const L: usize> Kernel<M, L> {
 }
 
 /// Runs the kernel for the model's `(m, l)` if one is compiled for it (`m ≤ 8`); returns
-/// `None` otherwise.
+/// `None` otherwise. On x86-64 with AVX2 (checked at run time) the same kernel is
+/// compiled for 256-bit vectors: four rows per instruction instead of two. No fused
+/// multiply-add is enabled, so every operation rounds as in the baseline build and as in
+/// [`PcaModel::score_row`]: the same bits on every machine.
 fn run_kernel(
+    model: &PcaModel,
+    data: &[f64],
+    width: usize,
+    out: &mut Vec<Stats>,
+    slow: impl FnMut(usize, &[f64]) -> Result<Stats, DetectError>,
+) -> Option<Result<(), DetectError>> {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { run_kernel_avx2(model, data, width, out, slow) };
+    }
+    run_kernel_any(model, data, width, out, slow)
+}
+
+/// [`run_kernel_any`] compiled with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_kernel_avx2(
+    model: &PcaModel,
+    data: &[f64],
+    width: usize,
+    out: &mut Vec<Stats>,
+    slow: impl FnMut(usize, &[f64]) -> Result<Stats, DetectError>,
+) -> Option<Result<(), DetectError>> {
+    run_kernel_any(model, data, width, out, slow)
+}
+
+#[inline(always)]
+fn run_kernel_any(
     model: &PcaModel,
     data: &[f64],
     width: usize,
@@ -626,6 +659,43 @@ mod tests {
 
     fn names(m: usize) -> Vec<String> {
         (0..m).map(|i| format!("x{i}")).collect()
+    }
+
+    /// The portable build of the batch kernel and the one `score_batch_into` runs on this
+    /// CPU (AVX2 where available) give the same bits, for every compiled `(m, l)`.
+    #[test]
+    fn portable_and_dispatched_kernels_agree_bit_for_bit() {
+        for m in 2..=8 {
+            for l in 1..m {
+                let train = data(m as u64 * 7 + l as u64, 60, m);
+                // 4k + 3 rows: full blocks of four and a remainder.
+                let test = data(500 + m as u64, 43, m);
+                let model = PcaConfig {
+                    components: Components::Fixed(l),
+                    ..PcaConfig::default()
+                }
+                .fit(&train, &names(m))
+                .unwrap();
+                let mut scratch = model.scratch();
+                let mut fast = Vec::new();
+                model
+                    .score_batch_into(&test, &mut scratch, &mut fast)
+                    .unwrap();
+                let mut portable = Vec::new();
+                let slow =
+                    |r: usize, row: &[f64]| model.score_row(row, &mut model.scratch(), Some(r + 1));
+                super::run_kernel_any(&model, &test, m, &mut portable, slow)
+                    .expect("a kernel is compiled for m <= 8")
+                    .unwrap();
+                assert_eq!(fast.len(), portable.len());
+                for (a, b) in fast.iter().zip(&portable) {
+                    assert_eq!(a.spe.to_bits(), b.spe.to_bits(), "m {m} l {l}");
+                    assert_eq!(a.t2.to_bits(), b.t2.to_bits(), "m {m} l {l}");
+                    assert_eq!(a.phi.to_bits(), b.phi.to_bits(), "m {m} l {l}");
+                    assert_eq!(a.fault, b.fault);
+                }
+            }
+        }
     }
 
     /// The compiled kernels (every `m ≤ 8`, every `l < m`) and the generic path
