@@ -54,7 +54,7 @@ start_serve() {
 }
 stop_serve() { kill "$SERVE_PID"; wait "$SERVE_PID" 2>/dev/null || true; SERVE_PID=; }
 
-echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); $WHAT; samples ${KEEP:+kept}${KEEP:-not kept}"
+echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); $WHAT; samples $([ -n "$KEEP" ] && echo kept || echo "not kept")"
 start_serve
 echo "== closed loop: 200 x $REPEAT operations, concurrency $CONCURRENCY, as fast as answered"
 "$BIN" replay "$DS" --to "$URL" --rate 0 --concurrency "$CONCURRENCY" --repeat "$REPEAT"
