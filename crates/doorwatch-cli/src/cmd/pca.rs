@@ -777,6 +777,8 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
     let mut scratch = model.scratch();
     let mut c = model.contributions_buffer();
     let mut filters: HashMap<&str, PersistenceFilter> = HashMap::new();
+    // Without a door column all rows are one sequence.
+    let mut whole = model.persistence_filter();
     let mut sum = Summary {
         rows: n,
         faults: 0,
@@ -787,19 +789,21 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
     };
     let mut emitted = 0usize;
     for (r, x) in table.values.chunks_exact(width).enumerate() {
-        let s = model
-            .score_with_contributions_into(x, &mut scratch, &mut c)
-            .with_context(|| {
-                format!(
-                    "{}:{}: cannot score the row",
-                    a.test.display(),
-                    table.lines[r]
-                )
-            })?;
-        let alarm = filters
-            .entry(door_of(r).unwrap_or(""))
-            .or_insert_with(|| model.persistence_filter())
-            .push(s.fault);
+        let cannot = || {
+            format!(
+                "{}:{}: cannot score the row",
+                a.test.display(),
+                table.lines[r]
+            )
+        };
+        let s = model.score_into(x, &mut scratch).with_context(cannot)?;
+        let alarm = match door_of(r) {
+            Some(d) => filters
+                .entry(d)
+                .or_insert_with(|| model.persistence_filter())
+                .push(s.fault),
+            None => whole.push(s.fault),
+        };
         sum.faults += usize::from(s.fault);
         sum.alarms += usize::from(alarm);
         sum.spe_exceeded += usize::from(s.spe_exceeded);
@@ -811,6 +815,10 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
         if a.faults_only && !s.fault && !alarm {
             continue;
         }
+        // Contributions only for the rows written (the same statistics again).
+        let s = model
+            .score_with_contributions_into(x, &mut scratch, &mut c)
+            .with_context(cannot)?;
         let top = names[c.top].as_str();
         match a.format {
             Format::Json | Format::Jsonl => {
