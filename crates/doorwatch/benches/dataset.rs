@@ -11,6 +11,8 @@
 //! per-core throughput (wall-clock then also counts the time other processes held the
 //! core).
 
+mod common;
+use common::thread_cpu_s;
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use doorwatch::dataset::{
@@ -171,26 +173,6 @@ fn bench(c: &mut Criterion) {
 
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_file(&jl);
-}
-
-/// CPU time of the calling thread (`CLOCK_THREAD_CPUTIME_ID`), in seconds.
-fn thread_cpu_s() -> f64 {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    unsafe extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
-    unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 /// Criterion measurement: this thread's CPU time, in nanoseconds.

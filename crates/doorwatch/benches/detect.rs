@@ -11,6 +11,8 @@
 //! each is printed as `cpu-time pca_score/NAME median_ms X` (the figure
 //! `bench/peers/run.sh` quotes). `DOORWATCH_BENCH_CPU_ONLY=1` prints only those lines.
 
+mod common;
+use common::*;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use doorwatch::detect::{Components, PcaConfig, PcaModel};
 use rand::SeedableRng;
@@ -60,40 +62,6 @@ fn data() -> (Vec<f64>, Vec<f64>) {
         }
         None => (generate(1, 500), generate(2, ROWS)),
     }
-}
-
-/// On-CPU time of the calling thread, ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
-/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which lags by up to a
-/// scheduler tick while the thread runs).
-fn thread_cpu_ns() -> Option<u64> {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    unsafe extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
-}
-
-/// Median on-CPU time of `reps` runs of `f`, ms.
-fn median_cpu_ms(reps: usize, mut f: impl FnMut()) -> Option<f64> {
-    let mut v = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let t0 = thread_cpu_ns()?;
-        f();
-        v.push((thread_cpu_ns()? - t0) as f64 * 1e-6);
-    }
-    v.sort_by(f64::total_cmp);
-    v.get(reps / 2).copied()
 }
 
 fn bench(c: &mut Criterion) {

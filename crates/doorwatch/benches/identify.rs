@@ -9,6 +9,8 @@
 //! figure `bench/peers/run.sh` quotes). `DOORWATCH_BENCH_CPU_ONLY=1` prints only those
 //! lines and skips the criterion runs.
 
+mod common;
+use common::*;
 use criterion::{Criterion, criterion_group, criterion_main};
 use doorwatch::dataset::Stroke;
 use doorwatch::identify::roughset::ReductLimits;
@@ -34,44 +36,6 @@ fn tables() -> Vec<(String, DecisionTable)> {
         out.push((name, t));
     }
     out
-}
-
-/// On-CPU time of the calling thread, ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
-/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which lags by up to a
-/// scheduler tick while the thread runs).
-fn thread_cpu_ns() -> Option<u64> {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    unsafe extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
-}
-
-/// Median on-CPU time of `reps` runs of `f`, ms.
-fn median_cpu_ms(reps: usize, mut f: impl FnMut()) -> Option<f64> {
-    let mut v = Vec::with_capacity(reps);
-    for _ in 0..reps {
-        let t0 = thread_cpu_ns()?;
-        f();
-        v.push((thread_cpu_ns()? - t0) as f64 * 1e-6);
-    }
-    v.sort_by(f64::total_cmp);
-    v.get(reps / 2).copied()
-}
-
-fn cpu_only() -> bool {
-    std::env::var_os("DOORWATCH_BENCH_CPU_ONLY").is_some()
 }
 
 fn roughset(c: &mut Criterion) {
