@@ -13,6 +13,8 @@
 //! `bench/peers/run.sh` quotes: it is not inflated by waiting for a core on a shared
 //! machine. `DOORWATCH_BENCH_CPU_ONLY=1` prints only those lines (no criterion run).
 
+mod common;
+use common::{cpu_only, median_cpu_us};
 use criterion::{Criterion, criterion_group, criterion_main};
 use doorwatch::dataset::{Direction, write_stroke_csv};
 use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver};
@@ -33,44 +35,8 @@ fn stroke() -> doorwatch::Stroke {
     op.strokes.get(Direction::Open).clone()
 }
 
-/// On-CPU time of the calling thread, ns (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`,
-/// exact to the nanosecond, unlike `/proc/thread-self/schedstat`, which lags by up to a
-/// scheduler tick while the thread runs).
-fn thread_cpu_ns() -> Option<u64> {
-    #[repr(C)]
-    struct Timespec {
-        tv_sec: i64,
-        tv_nsec: i64,
-    }
-    unsafe extern "C" {
-        fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-    }
-    const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-    let mut ts = Timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; Linux's clock_gettime only writes it.
-    let rc = unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
-}
-
-/// Median on-CPU time of one call of `f`, µs, over `batches` batches of `per` calls.
-fn median_cpu_us(batches: usize, per: usize, mut f: impl FnMut()) -> Option<f64> {
-    let mut v = Vec::with_capacity(batches);
-    for _ in 0..batches {
-        let t0 = thread_cpu_ns()?;
-        for _ in 0..per {
-            f();
-        }
-        v.push((thread_cpu_ns()? - t0) as f64 * 1e-3 / per as f64);
-    }
-    v.sort_by(f64::total_cmp);
-    v.get(batches / 2).copied()
-}
-
 fn bench(c: &mut Criterion) {
-    let cpu_only = std::env::var_os("DOORWATCH_BENCH_CPU_ONLY").is_some();
+    let cpu_only = cpu_only();
     let s = stroke();
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("estimate-bench-stroke.csv");
     if let Ok(f) = std::fs::File::create(&path) {

@@ -13,10 +13,12 @@
 //!
 //! The machine may be shared, so after each criterion group the bench also prints, per
 //! case, the median over 15 batches of the wall time *and of the CPU time of the bench
-//! thread* (`/proc/thread-self/schedstat`, Linux) per iteration: `cpu-time NAME: wall
+//! thread* (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, Linux) per iteration: `cpu-time NAME: wall
 //! W µs, cpu C µs per iteration`. The CPU figure is what one core costs; under load
 //! the wall figure also holds the time the thread waited for a core.
 
+mod common;
+use common::thread_cpu_ns;
 use criterion::{Criterion, criterion_group, criterion_main};
 use doorwatch::Operation;
 use doorwatch::dataset::{parse_stroke_csv, write_stroke_csv};
@@ -27,13 +29,6 @@ use doorwatch::sim::{
 use rayon::prelude::*;
 use std::hint::black_box;
 use std::time::Instant;
-
-/// CPU time of the calling thread, ns (`/proc/thread-self/schedstat`, first field);
-/// `None` where that file does not exist.
-fn thread_cpu_ns() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    s.split_whitespace().next()?.parse().ok()
-}
 
 /// Prints the median wall and CPU time per call of `f` over 15 batches of about 20 ms.
 fn cpu_time(name: &str, mut f: impl FnMut()) {

@@ -3,7 +3,7 @@ use super::window::{motion_segments, time_segment};
 use super::{EstimateConfig, EstimateError, Solver, Window};
 use crate::dataset::{Direction, Operation, Stroke};
 use crate::diagnose::{OperationParams, StrokeParams};
-use crate::signal::lif::{Lif, uniform_period};
+use crate::signal::lif::{Lif, RowSums, uniform_period};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -253,7 +253,11 @@ impl Estimator {
             let h = ((cfg.iv_smoothing * l as f64 / 2.0).round() as usize).max(1);
             smooth_angle(angle, h, &mut scratch.smooth);
         }
-        let tot = accumulate(&lif, angle, current, s, block_rows, iv, scratch);
+        let tot = if cfg.solver == Solver::Ls {
+            accumulate_ls(&lif, angle, current, s, block_rows, scratch)
+        } else {
+            accumulate(&lif, angle, current, s, block_rows, iv, scratch)
+        };
         if tot.rows < cfg.min_rows {
             return Err(EstimateError::TooShort {
                 window: cfg.window,
@@ -661,6 +665,93 @@ fn accumulate(
     }
 }
 
+/// The `ls` solver's sums in one fused pass ([`Lif::fold_row_sums`]): the rows of every
+/// segment go straight into per-block sums `Σ_b φ φᵀ`, `Σ_b φ y` (blocks of `block_rows`
+/// rows over the concatenated segments, as in [`accumulate`]) and are never stored; the
+/// block-sandwich standard errors need nothing else (`g_b = Σ_b φ y − (Σ_b φ φᵀ) x`).
+fn accumulate_ls(
+    lif: &Lif,
+    angle: &[f64],
+    current: &[f64],
+    s: f64,
+    block_rows: usize,
+    scratch: &mut Scratch,
+) -> Totals {
+    let Scratch {
+        segments,
+        blocks,
+        work,
+        ..
+    } = scratch;
+    blocks.clear();
+    let (mut first_k, mut last_k, mut nseg, mut total) = (0usize, 0usize, 0usize, 0usize);
+    let mut cur = RowSums::default();
+    let mut yy = 0.0;
+    let push = |q: &RowSums, blocks: &mut Vec<Block>| {
+        blocks.push([
+            q.xx,
+            -q.xv,
+            s * q.x,
+            -q.xv,
+            q.vv,
+            -s * q.v,
+            s * q.x,
+            -s * q.v,
+            q.n as f64,
+            q.xy,
+            -q.vy,
+            s * q.y,
+        ]);
+    };
+    for &(a, b) in segments.iter() {
+        let n = lif.rows_in(b - a);
+        if n == 0 {
+            continue;
+        }
+        if nseg == 0 {
+            first_k = a + 2 * lif.window();
+        }
+        last_k = b - 1;
+        nseg += 1;
+        total += n;
+        let first = block_rows - cur.n;
+        lif.fold_row_sums(angle, current, a..b, work, first, block_rows, |g| {
+            cur.xx += g.xx;
+            cur.xv += g.xv;
+            cur.x += g.x;
+            cur.vv += g.vv;
+            cur.v += g.v;
+            cur.xy += g.xy;
+            cur.vy += g.vy;
+            cur.y += g.y;
+            cur.yy += g.yy;
+            cur.n += g.n;
+            if cur.n == block_rows {
+                yy += cur.yy;
+                push(&cur, blocks);
+                cur = RowSums::default();
+            }
+        });
+    }
+    if cur.n > 0 {
+        yy += cur.yy;
+        push(&cur, blocks);
+    }
+    let (m, my) = sum_blocks(blocks);
+    Totals {
+        m,
+        my,
+        ata: m,
+        aty: my,
+        zz: Vector3::new(m[(0, 0)], m[(1, 1)], total as f64),
+        yy,
+        rows: total,
+        first_k,
+        last_k,
+        segments: nseg,
+    }
+}
+
 /// Lane-wise sums of one block of least-squares rows:
 /// `[Σg0², Σg0g1, Σg0, Σg1², Σg1, Σg0g2, Σg1g2, Σg2, Σg2², n]`.
 fn ls_sums(g2: &[f64], g1: &[f64], g0: &[f64]) -> [f64; 10] {
@@ -1026,6 +1117,81 @@ mod tests {
         assert!(rel(e.params.j, P[0]) < 1e-4, "J {}", e.params.j);
         assert!(rel(e.params.alpha, P[1]) < 1e-3, "alpha {}", e.params.alpha);
         assert!(rel(e.params.beta, P[2]) < 1e-4, "beta {}", e.params.beta);
+    }
+
+    #[test]
+    fn fused_ls_sums_equal_the_sums_of_the_stored_rows() {
+        // Two segments (stop and restart), so that blocks straddle a segment boundary.
+        let a = model_stroke(1e-3, 40.0, 0.4, 0.5, P);
+        let b = model_stroke(1e-3, 30.0, 0.3, 0.6, P);
+        let mut st = a.clone();
+        let (t_end, th_end) = (a.time_s[a.len() - 1], a.angle_rad[a.len() - 1]);
+        for k in 1..b.len() {
+            st.time_s.push(t_end + b.time_s[k]);
+            st.current_a
+                .push(b.current_a[k] + 0.01 * ((k * 7919 % 1000) as f64 / 1e3));
+            st.voltage_v.push(0.0);
+            st.angle_rad.push(th_end + b.angle_rad[k] - b.angle_rad[0]);
+        }
+        let lif = Lif::new(40, 1e-3).unwrap();
+        let mut sc = Scratch::new();
+        motion_segments(&st.angle_rad, 1.0, 1e-3, 0.1, 0.01, 0.01, &mut sc.segments);
+        assert_eq!(sc.segments.len(), 2, "{:?}", sc.segments);
+        for s in [1.0, -1.0] {
+            for block in [1, 37, 160, 100_000] {
+                let (th, cur) = (&st.angle_rad, &st.current_a);
+                let old = accumulate(&lif, th, cur, s, block, false, &mut sc);
+                let old_blocks = sc.blocks.clone();
+                let new = accumulate_ls(&lif, th, cur, s, block, &mut sc);
+                assert_eq!(old_blocks.len(), sc.blocks.len(), "block {block}");
+                let close = |x: f64, y: f64, scale: f64| (x - y).abs() <= 1e-11 * scale;
+                for (bo, bn) in old_blocks.iter().zip(&sc.blocks) {
+                    let scale = bo.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    for (x, y) in bo.iter().zip(bn) {
+                        assert!(close(*x, *y, scale), "block {block}: {bo:?} vs {bn:?}");
+                    }
+                }
+                assert_eq!(
+                    (old.rows, old.first_k, old.last_k, old.segments),
+                    (new.rows, new.first_k, new.last_k, new.segments)
+                );
+                assert!(close(old.yy, new.yy, old.yy));
+                for (x, y) in old.ata.iter().zip(new.ata.iter()) {
+                    assert!(close(*x, *y, old.ata.amax()));
+                }
+                for (x, y) in old.aty.iter().zip(new.aty.iter()) {
+                    assert!(close(*x, *y, old.aty.amax()));
+                }
+                // The same estimate and standard errors, to rounding.
+                let e = Estimator::new(cfg(Solver::Ls)).unwrap();
+                let ts = 1e-3;
+                let solve = |t: &Totals, sc: &Scratch| {
+                    e.solve(&lif, ts, s, 1.0, &st.time_s, t, sc).unwrap()
+                };
+                let rn = solve(&new, &sc);
+                accumulate(&lif, th, cur, s, block, false, &mut sc);
+                let ro = solve(&old, &sc);
+                let (po, pn, dgo, dgn) = (ro.params, rn.params, ro.diagnostics, rn.diagnostics);
+                for (x, y) in [(po.j, pn.j), (po.alpha, pn.alpha), (po.beta, pn.beta)] {
+                    assert!(rel(x, y) < 1e-9, "block {block}: {x} vs {y}");
+                }
+                // Standard errors: relative with the block sandwich; with one block the
+                // textbook σ² fallback of this noise-free stroke is rounding noise (RSS by
+                // cancellation), so compare it on the scale of the parameter.
+                for (x, y, p) in [
+                    (dgo.se_j, dgn.se_j, po.j),
+                    (dgo.se_alpha, dgn.se_alpha, po.alpha),
+                    (dgo.se_beta, dgn.se_beta, po.beta),
+                ] {
+                    let tol = if block < 100_000 {
+                        1e-9 * x.abs()
+                    } else {
+                        1e-9 * p.abs()
+                    };
+                    assert!((x - y).abs() <= tol, "block {block}: SE {x} vs {y}");
+                }
+            }
+        }
     }
 
     #[test]

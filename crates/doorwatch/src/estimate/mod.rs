@@ -23,9 +23,10 @@
 //!    0.8–2.2 s; `A..B` any interval. A row is used only if its whole LIF support
 //!    (`2L + 1` samples) lies inside one run.
 //! 4. **LIF** ([`crate::signal::lif`], eq. 6): `Γ2 θ̃ = b1 Γ0 ĩ − a1 Γ1 θ̃ + b2 T²`, `T = L Ts`,
-//!    O(1) per sample, rows written to the caller's [`Scratch`].
+//!    O(1) per sample, rows written to the caller's [`Scratch`] (`iv`, `rls`).
 //! 5. **Solve** ([`Solver`]) on the column-scaled regressors `D φ` (`D = diag(1/‖φ_j‖)`),
-//!    normal equations summed block by block in one pass:
+//!    normal equations summed block by block in one pass (for `ls` fused with the LIF:
+//!    the rows are never stored, [`crate::signal::lif::Lif::fold_row_sums`]):
 //!    `ls` — Cholesky of the unit-diagonal 3×3 normal matrix; `rls` — covariance-form
 //!    recursive least squares with forgetting `λ` ([`Rls`]; `λ = 1` reproduces `ls` to
 //!    1e-7 relative, tested); `iv` — instrumental variables `x = (ZᵀΦ)⁻¹ Zᵀy` with

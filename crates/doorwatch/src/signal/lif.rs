@@ -127,26 +127,7 @@ pub fn uniform_period(time: &[f64], max_jitter: f64) -> Result<f64, LifError> {
     // 2 tol), counted lane-wise without branches so that it vectorises; NaN counts as bad.
     // The slow path below locates the first offending sample only when something is wrong.
     let mut bad = !(ts.is_finite() && ts > 0.0 && tol >= 0.0);
-    {
-        const W: usize = 4;
-        let mut count = [0.0f64; W];
-        let mut kf = [0.0, 1.0, 2.0, 3.0];
-        let chunks = time.chunks_exact(W);
-        let rest = chunks.remainder();
-        for c in chunks {
-            for l in 0..W {
-                let g = (c[l] - (t0 + kf[l] * ts)).abs();
-                count[l] += if g <= tol { 0.0 } else { 1.0 };
-                kf[l] += W as f64;
-            }
-        }
-        let base = n - rest.len();
-        for (j, &t) in rest.iter().enumerate() {
-            let g = (t - (t0 + (base + j) as f64 * ts)).abs();
-            bad |= !(g <= tol);
-        }
-        bad |= count.iter().sum::<f64>() > 0.0;
-    }
+    bad |= !on_grid(time, t0, ts, tol);
     if !bad {
         return Ok(ts);
     }
@@ -193,6 +174,49 @@ pub fn uniform_period(time: &[f64], max_jitter: f64) -> Result<f64, LifError> {
         deviation: 0.0,
         tolerance: max_jitter,
     })
+}
+
+/// True when every `|t_k − t_0 − k Ts| ≤ tol` (NaN counts as off the grid): the fast
+/// path of [`uniform_period`], compiled for AVX2 when the CPU has it (the answer does not
+/// depend on the vector width).
+fn on_grid(time: &[f64], t0: f64, ts: f64, tol: f64) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above).
+        return unsafe { on_grid_avx2(time, t0, ts, tol) };
+    }
+    on_grid_any(time, t0, ts, tol)
+}
+
+/// [`on_grid_any`] compiled with AVX2 enabled.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn on_grid_avx2(time: &[f64], t0: f64, ts: f64, tol: f64) -> bool {
+    on_grid_any(time, t0, ts, tol)
+}
+
+/// Lane-wise count without branches, so that it vectorises.
+#[inline(always)]
+fn on_grid_any(time: &[f64], t0: f64, ts: f64, tol: f64) -> bool {
+    const W: usize = 4;
+    let n = time.len();
+    let mut count = [0.0f64; W];
+    let mut kf = [0.0, 1.0, 2.0, 3.0];
+    let (chunks, rest) = time.as_chunks::<W>();
+    for c in chunks {
+        for l in 0..W {
+            let g = (c[l] - (t0 + kf[l] * ts)).abs();
+            count[l] += if g <= tol { 0.0 } else { 1.0 };
+            kf[l] += W as f64;
+        }
+    }
+    let base = n - rest.len();
+    let mut bad = false;
+    for (j, &t) in rest.iter().enumerate() {
+        let g = (t - (t0 + (base + j) as f64 * ts)).abs();
+        bad |= !(g <= tol);
+    }
+    !(bad || count.iter().sum::<f64>() > 0.0)
 }
 
 /// One row of the LIF regression at sample `k` (paper eq. 6): the filtered angle and
@@ -360,6 +384,259 @@ impl<'a> Cum<'a> {
                 }
             }
         }
+    }
+}
+
+/// Least-squares sums of a group of LIF rows `(y, v, x) = (Γ2 θ, Γ1 θ, Γ0 i)`, from
+/// [`Lif::fold_row_sums`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RowSums {
+    /// `Σ x²`.
+    pub xx: f64,
+    /// `Σ x v`.
+    pub xv: f64,
+    /// `Σ x`.
+    pub x: f64,
+    /// `Σ v²`.
+    pub vv: f64,
+    /// `Σ v`.
+    pub v: f64,
+    /// `Σ x y`.
+    pub xy: f64,
+    /// `Σ v y`.
+    pub vy: f64,
+    /// `Σ y`.
+    pub y: f64,
+    /// `Σ y²`.
+    pub yy: f64,
+    /// Number of rows.
+    pub n: usize,
+}
+
+/// The first `c` values of `f` as whole chunks of [`SUM_LANES`].
+#[inline(always)]
+fn ch(f: &[f64], c: usize) -> &[[f64; SUM_LANES]] {
+    f[..c].as_chunks::<SUM_LANES>().0
+}
+
+/// Independent partial sums per quantity of [`RowSums::add_rows`] (one 256-bit vector
+/// each with AVX2). The summation order is the same with and without AVX2: the same bits
+/// on every machine.
+const SUM_LANES: usize = 4;
+
+impl RowSums {
+    /// [`RowSums::add_rows_any`], compiled for AVX2 when the CPU has it (checked at run
+    /// time; no fused multiply-add, so the same roundings as the baseline build).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn add_rows(
+        &mut self,
+        th: &[f64],
+        bb: &[f64],
+        dd: &[f64],
+        l: usize,
+        rows: Range<usize>,
+        ts: f64,
+        ts2: f64,
+        add: f64,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { self.add_rows_avx2(th, bb, dd, l, rows, ts, ts2, add) };
+        }
+        self.add_rows_any(th, bb, dd, l, rows, ts, ts2, add)
+    }
+
+    /// [`RowSums::add_rows_any`] compiled with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn add_rows_avx2(
+        &mut self,
+        th: &[f64],
+        bb: &[f64],
+        dd: &[f64],
+        l: usize,
+        rows: Range<usize>,
+        ts: f64,
+        ts2: f64,
+        add: f64,
+    ) {
+        let m = rows.len();
+        let r = rows.start;
+        let c = m / SUM_LANES * SUM_LANES;
+        let sl = |f: &[f64], o: usize| -> *const f64 { f[r + o..r + o + c].as_ptr() };
+        let p = [
+            sl(th, 0),
+            sl(th, l),
+            sl(th, 2 * l),
+            sl(bb, 0),
+            sl(bb, l),
+            sl(bb, 2 * l),
+            sl(dd, 0),
+            sl(dd, l),
+            sl(dd, 2 * l),
+        ];
+        use std::arch::x86_64::*;
+        let (vts2, vadd) = (_mm256_set1_pd(ts2), _mm256_set1_pd(add));
+        let mut a = [_mm256_setzero_pd(); 9];
+        let mut i = 0;
+        while i < c {
+            // SAFETY: every pointer starts a slice of `c` values (bounds checked by `sl`)
+            // and `i + SUM_LANES ≤ c`.
+            let ld = |q: *const f64| unsafe { _mm256_loadu_pd(q.add(i)) };
+            let d2 = |f0: __m256d, f1: __m256d, f2: __m256d| {
+                _mm256_sub_pd(_mm256_sub_pd(f2, f1), _mm256_sub_pd(f1, f0))
+            };
+            let y = d2(ld(p[0]), ld(p[1]), ld(p[2]));
+            let v = d2(ld(p[3]), ld(p[4]), ld(p[5]));
+            let x = _mm256_add_pd(_mm256_mul_pd(vts2, d2(ld(p[6]), ld(p[7]), ld(p[8]))), vadd);
+            a[0] = _mm256_add_pd(a[0], _mm256_mul_pd(x, x));
+            a[1] = _mm256_add_pd(a[1], _mm256_mul_pd(x, v));
+            a[2] = _mm256_add_pd(a[2], x);
+            a[3] = _mm256_add_pd(a[3], _mm256_mul_pd(v, v));
+            a[4] = _mm256_add_pd(a[4], v);
+            a[5] = _mm256_add_pd(a[5], _mm256_mul_pd(x, y));
+            a[6] = _mm256_add_pd(a[6], _mm256_mul_pd(v, y));
+            a[7] = _mm256_add_pd(a[7], y);
+            a[8] = _mm256_add_pd(a[8], _mm256_mul_pd(y, y));
+            i += SUM_LANES;
+        }
+        let mut lanes = [[0.0f64; SUM_LANES]; 9];
+        for (o, v) in lanes.iter_mut().zip(a) {
+            // SAFETY: `o` is four writable f64.
+            unsafe { _mm256_storeu_pd(o.as_mut_ptr(), v) };
+        }
+        self.finish(th, bb, dd, l, rows, ts, ts2, add, lanes, c)
+    }
+
+    /// Adds the rows `rows` of one half-segment: row `j` is `y = Δ²th`, `v = ts Δ²bb`,
+    /// `x = ts2 Δ²dd + add` at `j + 2L` (`Δ² f(j) = f(j+2L) − 2f(j+L) + f(j)`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn add_rows_any(
+        &mut self,
+        th: &[f64],
+        bb: &[f64],
+        dd: &[f64],
+        l: usize,
+        rows: Range<usize>,
+        ts: f64,
+        ts2: f64,
+        add: f64,
+    ) {
+        let m = rows.len();
+        let r = rows.start;
+        let (t0, t1, t2) = (
+            &th[r..r + m],
+            &th[r + l..r + l + m],
+            &th[r + 2 * l..r + 2 * l + m],
+        );
+        let (b0, b1, b2) = (
+            &bb[r..r + m],
+            &bb[r + l..r + l + m],
+            &bb[r + 2 * l..r + 2 * l + m],
+        );
+        let (d0, d1, d2) = (
+            &dd[r..r + m],
+            &dd[r + l..r + l + m],
+            &dd[r + 2 * l..r + 2 * l + m],
+        );
+        // `v` is summed unscaled (`Δ²bb`) and `ts` applied to the sums once.
+        let mut a = [[0.0f64; SUM_LANES]; 9];
+        let c = m / SUM_LANES * SUM_LANES;
+        // Whole chunks of SUM_LANES rows, zipped: no bounds checks, vector loads.
+        let th3 = ch(t0, c).iter().zip(ch(t1, c)).zip(ch(t2, c));
+        let bb3 = ch(b0, c).iter().zip(ch(b1, c)).zip(ch(b2, c));
+        let dd3 = ch(d0, c).iter().zip(ch(d1, c)).zip(ch(d2, c));
+        for (((tc0, tc1), tc2), (((bc0, bc1), bc2), ((dc0, dc1), dc2))) in th3.zip(bb3.zip(dd3)) {
+            let (mut y, mut v, mut x) = ([0.0; SUM_LANES], [0.0; SUM_LANES], [0.0; SUM_LANES]);
+            for ln in 0..SUM_LANES {
+                y[ln] = (tc2[ln] - tc1[ln]) - (tc1[ln] - tc0[ln]);
+                v[ln] = (bc2[ln] - bc1[ln]) - (bc1[ln] - bc0[ln]);
+                x[ln] = ts2 * ((dc2[ln] - dc1[ln]) - (dc1[ln] - dc0[ln])) + add;
+            }
+            for ln in 0..SUM_LANES {
+                let (y, v, x) = (y[ln], v[ln], x[ln]);
+                a[0][ln] += x * x;
+                a[1][ln] += x * v;
+                a[2][ln] += x;
+                a[3][ln] += v * v;
+                a[4][ln] += v;
+                a[5][ln] += x * y;
+                a[6][ln] += v * y;
+                a[7][ln] += y;
+                a[8][ln] += y * y;
+            }
+        }
+        self.finish(th, bb, dd, l, rows, ts, ts2, add, a, c)
+    }
+
+    /// Adds the lane sums `a` of the first `c` rows and the remaining rows `c..` scalar
+    /// (in [`RowSums::add_rows_any`]'s order), then the counts.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn finish(
+        &mut self,
+        th: &[f64],
+        bb: &[f64],
+        dd: &[f64],
+        l: usize,
+        rows: Range<usize>,
+        ts: f64,
+        ts2: f64,
+        add: f64,
+        a: [[f64; SUM_LANES]; 9],
+        c: usize,
+    ) {
+        let m = rows.len();
+        let r = rows.start;
+        let (t0, t1, t2) = (
+            &th[r..r + m],
+            &th[r + l..r + l + m],
+            &th[r + 2 * l..r + 2 * l + m],
+        );
+        let (b0, b1, b2) = (
+            &bb[r..r + m],
+            &bb[r + l..r + l + m],
+            &bb[r + 2 * l..r + 2 * l + m],
+        );
+        let (d0, d1, d2) = (
+            &dd[r..r + m],
+            &dd[r + l..r + l + m],
+            &dd[r + 2 * l..r + 2 * l + m],
+        );
+        let mut s = [0.0f64; 9];
+        for (o, lanes) in s.iter_mut().zip(&a) {
+            *o = lanes.iter().sum();
+        }
+        for k in c..m {
+            let y = (t2[k] - t1[k]) - (t1[k] - t0[k]);
+            let v = (b2[k] - b1[k]) - (b1[k] - b0[k]);
+            let x = ts2 * ((d2[k] - d1[k]) - (d1[k] - d0[k])) + add;
+            for (o, t) in s
+                .iter_mut()
+                .zip([x * x, x * v, x, v * v, v, x * y, v * y, y, y * y])
+            {
+                *o += t;
+            }
+        }
+        let (s1, s3, s4, s6) = (ts * s[1], ts * ts * s[3], ts * s[4], ts * s[6]);
+        s[1] = s1;
+        s[3] = s3;
+        s[4] = s4;
+        s[6] = s6;
+        self.xx += s[0];
+        self.xv += s[1];
+        self.x += s[2];
+        self.vv += s[3];
+        self.v += s[4];
+        self.xy += s[5];
+        self.vy += s[6];
+        self.y += s[7];
+        self.yy += s[8];
+        self.n += m;
     }
 }
 
@@ -652,6 +929,80 @@ impl Lif {
         }
     }
 
+    /// The least-squares sums of the rows of `range`, without storing the rows: the rows
+    /// (same values as [`Lif::fill_rows`], to rounding) are cut into consecutive groups —
+    /// the first of `first` rows, then groups of `period` rows, the last one shorter — and
+    /// `f` gets each group's [`RowSums`] in order. One fused pass: the second differences
+    /// of the prefix sums feed the sums directly, so nothing is written per row. Used by
+    /// the `ls` solver, whose block-sandwich standard errors need only per-block sums
+    /// (`g_b = Σ_b φ y − (Σ_b φ φᵀ) x`). `first` and `period` must be ≥ 1.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fold_row_sums(
+        &self,
+        theta: &[f64],
+        current: &[f64],
+        range: Range<usize>,
+        work: &mut Vec<f64>,
+        first: usize,
+        period: usize,
+        mut f: impl FnMut(&RowSums),
+    ) {
+        let (a, b) = (range.start, range.end);
+        assert!(
+            b <= theta.len() && b <= current.len(),
+            "LIF range out of bounds"
+        );
+        assert!(
+            first >= 1 && period >= 1,
+            "LIF row groups must be non-empty"
+        );
+        let n = self.rows_in(b.saturating_sub(a));
+        if n == 0 {
+            return;
+        }
+        let l = self.window;
+        let len = b - a;
+        let hr = if n >= 64 { n / 2 } else { n };
+        let len_a = 2 * l + hr;
+        let len_b = len - hr;
+        let need = 2 * (len_a + if hr < n { len_b } else { 0 });
+        if work.len() < need {
+            work.resize(need, 0.0);
+        }
+        let (wa, wb) = work[..need].split_at_mut(2 * len_a);
+        let c = Cum::new(theta, current, None);
+        if hr < n {
+            c.sums2(a, len_a, wa, a + hr, len_b, wb);
+        } else {
+            c.sums1(a, len_a, wa);
+        }
+        let (ts, ts2, t2) = (self.ts, self.ts * self.ts, self.gamma0_d());
+        // Half h covers rows [h0, h1) from samples starting at `seg`, work `w`.
+        let halves: [(usize, usize, usize, usize, &[f64]); 2] =
+            [(0, hr, a, len_a, wa), (hr, n, a + hr, len_b, wb)];
+        let mut acc = RowSums::default();
+        let mut cut = first.min(n);
+        let mut j = 0;
+        while j < n {
+            let end = cut.min(n);
+            // Rows [j, end) may straddle the two halves.
+            for &(h0, h1, seg, seg_len, w) in &halves {
+                let (r0, r1) = (j.max(h0), end.min(h1));
+                if r0 >= r1 {
+                    continue;
+                }
+                let (bb, dd) = (&w[..seg_len], &w[seg_len..2 * seg_len]);
+                let th = &theta[seg..seg + seg_len];
+                let add = current[seg] * t2;
+                acc.add_rows(th, bb, dd, l, (r0 - h0)..(r1 - h0), ts, ts2, add);
+            }
+            f(&acc);
+            acc = RowSums::default();
+            j = end;
+            cut = end + period;
+        }
+    }
+
     /// `Γ2 θ(k)` evaluated directly (reference for tests). Needs `k ≥ 2L`.
     pub fn direct_gamma2(&self, theta: &[f64], k: usize) -> f64 {
         let l = self.window;
@@ -856,6 +1207,68 @@ mod tests {
                 j += 1;
             });
             assert_eq!(j, rows);
+        }
+    }
+
+    #[test]
+    fn fold_row_sums_equals_the_sums_of_the_stored_rows() {
+        let (ts, l) = (2.56e-4, 37);
+        for n in [2 * l + 10, 2 * l + 64, 2 * l + 65, 3001] {
+            let th = signal(n, ts, |t| 20.0 * t + (9.0 * t).sin());
+            let cur = signal(n, ts, |t| 1.0 + (4.0 * t).cos());
+            let lif = Lif::new(l, ts).unwrap();
+            let rows = lif.rows_in(n - 3);
+            let (mut y, mut v, mut x) = (vec![0.0; rows], vec![0.0; rows], vec![0.0; rows]);
+            let mut work = Vec::new();
+            lif.fill_rows(&th, &cur, 3..n, &mut work, &mut y, &mut v, &mut x);
+            for (first, period) in [(1, 1), (5, 7), (rows, rows), (3 * l, 4 * l), (9, 4 * l)] {
+                let mut groups = Vec::new();
+                lif.fold_row_sums(&th, &cur, 3..n, &mut work, first, period, |g| {
+                    groups.push(*g)
+                });
+                let mut at = 0;
+                for (gi, g) in groups.iter().enumerate() {
+                    let want = if gi == 0 { first } else { period }.min(rows - at);
+                    assert_eq!(g.n, want, "group {gi} size");
+                    let r = at..at + g.n;
+                    let sum = |f: &dyn Fn(usize) -> f64| r.clone().map(f).sum::<f64>();
+                    let close = |a: f64, b: f64| (a - b).abs() <= 1e-11 * b.abs().max(1e-300);
+                    for (got, want, what) in [
+                        (g.xx, sum(&|j| x[j] * x[j]), "xx"),
+                        (g.xv, sum(&|j| x[j] * v[j]), "xv"),
+                        (g.x, sum(&|j| x[j]), "x"),
+                        (g.vv, sum(&|j| v[j] * v[j]), "vv"),
+                        (g.v, sum(&|j| v[j]), "v"),
+                        (g.xy, sum(&|j| x[j] * y[j]), "xy"),
+                        (g.vy, sum(&|j| v[j] * y[j]), "vy"),
+                        (g.yy, sum(&|j| y[j] * y[j]), "yy"),
+                    ] {
+                        assert!(close(got, want), "n {n} group {gi} {what}: {got} vs {want}");
+                    }
+                    // Σy (= ΣΓ2θ) sums terms of both signs: compare on the scale of Σ|y|.
+                    let scale = sum(&|j| y[j].abs());
+                    assert!((g.y - sum(&|j| y[j])).abs() <= 1e-12 * scale, "Σy");
+                    at += g.n;
+                }
+                assert_eq!(at, rows, "every row in one group");
+            }
+        }
+    }
+
+    #[test]
+    fn row_sums_kernel_gives_the_same_bits_with_and_without_avx2() {
+        let (ts, l) = (2.56e-4, 11);
+        let n = 2 * l + 203;
+        let th = signal(n, ts, |t| 5.0 * t + (90.0 * t).sin());
+        let bb = signal(n, ts, |t| 3.0 * t * t + (70.0 * t).cos());
+        let dd = signal(n, ts, |t| t * t * t - (50.0 * t).sin());
+        for rows in [0..203, 3..200, 0..2, 7..8] {
+            let mut a = RowSums::default();
+            let mut b = RowSums::default();
+            a.add_rows(&th, &bb, &dd, l, rows.clone(), ts, ts * ts, 0.3);
+            b.add_rows_any(&th, &bb, &dd, l, rows.clone(), ts, ts * ts, 0.3);
+            assert_eq!(a, b, "rows {rows:?}");
+            assert_eq!(a.n, rows.len());
         }
     }
 
