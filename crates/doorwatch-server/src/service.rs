@@ -1,5 +1,5 @@
 //! The service: configuration, shared state, the ingestion path shared by HTTP and
-//! MQTT, and the [`Server`] handle that runs it all on its own tokio runtime.
+//! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
 use crate::payload::{PayloadError, parse_operation};
 use crate::store::{Origin, Store, StoreError, Written};

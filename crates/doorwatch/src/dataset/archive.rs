@@ -66,7 +66,9 @@ impl Member {
     }
 }
 
-/// A folder of datasets (see the [module docs](self)).
+/// A folder of datasets read as one [`Source`]: its dataset folders, JSON Lines files and
+/// (feature `parquet`) Parquet archives at any depth, in name order; files it does not read
+/// are listed in [`Archive::ignored`].
 #[derive(Debug)]
 pub struct Archive {
     dir: PathBuf,
@@ -77,8 +79,8 @@ pub struct Archive {
 }
 
 impl Archive {
-    /// Opens the archive folder `dir`: finds and opens its members (see the
-    /// [module docs](self)). `opts` applies to every member. Errors when a member cannot
+    /// Opens the archive folder `dir`: finds and opens its members (see
+    /// [`Archive`]). `opts` applies to every member. Errors when a member cannot
     /// be opened (with its path), and when the folder holds no dataset.
     pub fn open(dir: impl AsRef<Path>, opts: &ReadOptions) -> Result<Self, DatasetError> {
         let dir = dir.as_ref().to_path_buf();

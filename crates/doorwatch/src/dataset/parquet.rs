@@ -671,7 +671,7 @@ impl Default for ParquetWriteOptions {
     }
 }
 
-/// Writes a Parquet fleet archive (see the [module docs](self) for the layout), a row
+/// Writes a Parquet fleet archive (layout: docs/format.md, "Fleet archives"), a row
 /// group at a time: memory is bounded by one row group. Each operation is validated
 /// first ([`Operation::validate`]) and ids must be unique. Call
 /// [`ParquetWriter::finish`]: a file not finished has no footer and cannot be read.

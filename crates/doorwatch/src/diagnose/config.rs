@@ -311,7 +311,7 @@ pub enum ReferenceMode {
     Pooled,
 }
 
-/// Settings of `doorwatch train` / [`TrainConfig::fit`](super::DoorModel::fit). Every
+/// Settings of `doorwatch train` / [`TrainConfig::fit`]. Every
 /// field has a documented default; [`TrainConfig::check`] validates them once.
 ///
 /// | field | default | meaning |
