@@ -26,6 +26,12 @@ pub enum Format {
 }
 
 /// A progress bar on stderr with rate and ETA; hidden when stderr is not a terminal or
+/// A progress bar sized by the source (operations of a folder, bytes of a JSON Lines
+/// file: the unit of its batch stream's `position()`).
+pub fn source_progress(source: &doorwatch::dataset::Source, what: &str) -> ProgressBar {
+    progress(source.size_hint().total(), what)
+}
+
 /// when `len` is small, so that scripts and tests see clean output.
 pub fn progress(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());

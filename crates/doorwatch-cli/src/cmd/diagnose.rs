@@ -2,13 +2,13 @@
 //! helpers `train`, `evaluate` and `demo` share (reading with a progress bar, labels,
 //! the torque constant, CSV quoting).
 
-use super::common::{Format, progress};
+use super::common::{Format, source_progress};
 use crate::fleet::{self, Job, Tally};
 use anyhow::{Context, bail};
 use doorwatch::Operation;
 use doorwatch::dataset::{
-    Answer, DatasetError, OnError, ReadOptions, ReadScratch, SizeHint, Source, SourceKind,
-    parse_answers_csv, read_file_into,
+    Answer, DatasetError, OnError, ReadOptions, ReadScratch, Source, SourceKind, parse_answers_csv,
+    read_file_into,
 };
 use doorwatch::diagnose::{
     Diagnosis, DoorModel, Method, MethodOutcome, OperationParams, Scratch, Verdict,
@@ -143,13 +143,6 @@ pub(crate) fn load_model(path: &Path, method: Option<Method>) -> anyhow::Result<
         model.set_method(m);
     }
     Ok(model)
-}
-
-/// A progress bar sized by the source.
-pub(crate) fn source_progress(source: &Source, what: &str) -> ProgressBar {
-    match source.size_hint() {
-        SizeHint::Operations(n) | SizeHint::Bytes(n) => progress(n, what),
-    }
 }
 
 /// Reads every operation with a progress bar; returns the operations and the

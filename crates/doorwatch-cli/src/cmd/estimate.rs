@@ -1,10 +1,10 @@
 //! `doorwatch estimate`: J, α, β for every stroke (LIF + least squares).
 
-use super::common::{Format, progress};
+use super::common::{Format, source_progress};
 use crate::fleet::{self, Job, Tally};
 use anyhow::{Context, bail};
 use doorwatch::Operation;
-use doorwatch::dataset::{Direction, OnError, ReadOptions, SizeHint, Source, SourceKind, Truth};
+use doorwatch::dataset::{Direction, OnError, ReadOptions, Source, SourceKind, Truth};
 use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver, StrokeEstimate, Window};
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -254,10 +254,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let pb = match source.size_hint() {
-        SizeHint::Operations(n) => progress(n, "estimate"),
-        SizeHint::Bytes(n) => progress(n, "estimate"),
-    };
+    let pb = source_progress(&source, "estimate");
     let mut rows: Vec<Row> = Vec::new();
     let mut problems: Vec<String> = Vec::new();
     let mut batches = source.batches(&opts, 256)?;

@@ -1,10 +1,10 @@
 //! `doorwatch evaluate`: the paper's Tables 7 and 4 for a model on a dataset with known
 //! answers, for every identification method; optionally an HTML/SVG report.
 
-use super::common::Format;
+use super::common::{Format, source_progress};
 use super::diagnose::{
     csv_field, load_model, num, open_source, parse_method, read_answers, report_skipped,
-    run_source, source_progress, with_threads,
+    run_source, with_threads,
 };
 use crate::report;
 use anyhow::{Context, bail};

@@ -1,8 +1,8 @@
 //! `doorwatch features`: power-change-rate angle features per stroke.
 
-use super::common::{Format, progress};
+use super::common::{Format, source_progress};
 use anyhow::{Context, bail};
-use doorwatch::dataset::{Direction, OnError, ReadOptions, SizeHint, Source};
+use doorwatch::dataset::{Direction, OnError, ReadOptions, Source};
 use doorwatch::identify::features::RateForm;
 use doorwatch::identify::{FeatureScratch, PowerRate, PowerRateConfig};
 use rayon::prelude::*;
@@ -126,10 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "close" => vec![Direction::Close],
         _ => Direction::BOTH.to_vec(),
     };
-    let pb = match source.size_hint() {
-        SizeHint::Operations(n) => progress(n, "features"),
-        SizeHint::Bytes(n) => progress(n, "features"),
-    };
+    let pb = source_progress(&source, "features");
     let mut rows: Vec<Row> = Vec::new();
     let mut problems: Vec<String> = Vec::new();
     let mut batches = source.batches(&opts, 256)?;

@@ -44,6 +44,16 @@ pub enum SizeHint {
     Bytes(u64),
 }
 
+impl SizeHint {
+    /// The total in the hint's unit (operations or bytes) — the unit of the batch
+    /// stream's `position()`, so a progress bar can use either.
+    pub fn total(self) -> u64 {
+        match self {
+            SizeHint::Operations(n) | SizeHint::Bytes(n) => n,
+        }
+    }
+}
+
 /// True when `path` names a JSON Lines file by its extension (`.jsonl` or `.ndjson`).
 pub fn is_jsonl_path(path: &Path) -> bool {
     path.extension()

@@ -424,6 +424,17 @@ fn ch(f: &[f64], c: usize) -> &[[f64; SUM_LANES]] {
 /// on every machine.
 const SUM_LANES: usize = 4;
 
+/// The three taps `x[r..r+m]`, `x[r+L..r+L+m]`, `x[r+2L..r+2L+m]` of a second
+/// difference `Δ²x(k) = x(k+2L) − 2x(k+L) + x(k)` over the rows `r..r+m`.
+#[inline(always)]
+fn taps(x: &[f64], r: usize, l: usize, m: usize) -> (&[f64], &[f64], &[f64]) {
+    (
+        &x[r..r + m],
+        &x[r + l..r + l + m],
+        &x[r + 2 * l..r + 2 * l + m],
+    )
+}
+
 impl RowSums {
     /// [`RowSums::add_rows_any`], compiled for AVX2 when the CPU has it (checked at run
     /// time; no fused multiply-add, so the same roundings as the baseline build).
@@ -528,21 +539,9 @@ impl RowSums {
     ) {
         let m = rows.len();
         let r = rows.start;
-        let (t0, t1, t2) = (
-            &th[r..r + m],
-            &th[r + l..r + l + m],
-            &th[r + 2 * l..r + 2 * l + m],
-        );
-        let (b0, b1, b2) = (
-            &bb[r..r + m],
-            &bb[r + l..r + l + m],
-            &bb[r + 2 * l..r + 2 * l + m],
-        );
-        let (d0, d1, d2) = (
-            &dd[r..r + m],
-            &dd[r + l..r + l + m],
-            &dd[r + 2 * l..r + 2 * l + m],
-        );
+        let (t0, t1, t2) = taps(th, r, l, m);
+        let (b0, b1, b2) = taps(bb, r, l, m);
+        let (d0, d1, d2) = taps(dd, r, l, m);
         // `v` is summed unscaled (`Δ²bb`) and `ts` applied to the sums once.
         let mut a = [[0.0f64; SUM_LANES]; 9];
         let c = m / SUM_LANES * SUM_LANES;
@@ -592,21 +591,9 @@ impl RowSums {
     ) {
         let m = rows.len();
         let r = rows.start;
-        let (t0, t1, t2) = (
-            &th[r..r + m],
-            &th[r + l..r + l + m],
-            &th[r + 2 * l..r + 2 * l + m],
-        );
-        let (b0, b1, b2) = (
-            &bb[r..r + m],
-            &bb[r + l..r + l + m],
-            &bb[r + 2 * l..r + 2 * l + m],
-        );
-        let (d0, d1, d2) = (
-            &dd[r..r + m],
-            &dd[r + l..r + l + m],
-            &dd[r + 2 * l..r + 2 * l + m],
-        );
+        let (t0, t1, t2) = taps(th, r, l, m);
+        let (b0, b1, b2) = taps(bb, r, l, m);
+        let (d0, d1, d2) = taps(dd, r, l, m);
         let mut s = [0.0f64; 9];
         for (o, lanes) in s.iter_mut().zip(&a) {
             *o = lanes.iter().sum();
