@@ -23,8 +23,9 @@
 //!   caller's [`ReadScratch`]; [`Dataset::read_all`] reads every operation in parallel
 //!   (order preserved); [`Dataset::batches`] streams them in parallel batches with
 //!   bounded memory.
-//! - [`parse_stroke_csv`] is the hot path: a hand-rolled parser over `memchr` and
-//!   `fast-float2` that fills the caller's [`Stroke`] buffers without allocating.
+//! - [`parse_stroke_csv`] is the hot path: a hand-rolled parser (a vectorised fast path
+//!   for rows of plain decimals with exact conversion, `fast-float2` for any other form)
+//!   that fills the caller's [`Stroke`] buffers without allocating.
 //! - [`parse_operation_json`] parses one JSON operation (the HTTP body and the JSON Lines
 //!   line), [`JsonlReader`] / [`JsonlWriter`] read and write JSON Lines.
 //! - [`Source`] opens either form, so that every command can take either — and a folder
@@ -36,6 +37,7 @@
 //! [`Loaded::skipped`] with its error — counted, never silently dropped.
 
 mod archive;
+mod decimal;
 mod folder;
 mod jsonl;
 mod manifest;

@@ -1,12 +1,22 @@
 //! The stroke CSV reader: the hot path of reading a dataset.
 //!
-//! A hand-rolled parser over `memchr` and `fast-float2`: one pass over the bytes, four
-//! numbers per row, straight into the caller's [`Stroke`] buffers (which keep their
-//! capacity from one stroke to the next, so the steady state does not allocate). The
-//! checks of the format (four columns, finite values, strictly increasing time, line
-//! endings) are made on the way at a cost of a few comparisons per row; when one fails,
-//! a cold path works out the exact line, column and offending text.
+//! One pass over the bytes, four numbers per row, straight into the caller's [`Stroke`]
+//! buffers (which keep their capacity from one stroke to the next, so the steady state
+//! does not allocate). Two paths:
+//!
+//! - the fast path, for rows of four plain decimals within 64 bytes (every row doorwatch
+//!   or an EDCU export writes): vector compares classify the row's bytes into bit masks,
+//!   bit operations find and check its fields, and `decimal` converts them exactly, with
+//!   no field waiting on the length of the one before;
+//! - the general path, for everything else (exponents, long numbers, the last rows of a
+//!   file, errors): `fast-float2` field by field, as a reader of any decimal form.
+//!
+//! Both give the correctly rounded double of every field — the same bits. The checks of
+//! the format (four columns, finite values, strictly increasing time, line endings) are
+//! made on the way at a cost of a few comparisons per row; when one fails, a cold path
+//! works out the exact line, column and offending text.
 
+use super::decimal;
 use super::text::{BOM, check_header, parse_err, shown};
 use super::{DatasetError, Operation, STROKE_HEADER, Stroke, io_err};
 use std::io::Read;
@@ -90,6 +100,22 @@ pub fn parse_stroke_csv(bytes: &[u8], path: &Path, out: &mut Stroke) -> Result<(
     let n = body.len();
     while pos < n {
         line += 1;
+        if let Some((vals, next)) = fast_row(b, body_start, pos) {
+            let t = vals[0];
+            if t <= prev {
+                let start = pos;
+                return Err(row_error(body, line, Fault::Time { start, prev, t }, path));
+            }
+            prev = t;
+            out.time_s.push(t);
+            out.current_a.push(vals[1]);
+            out.voltage_v.push(vals[2]);
+            out.angle_rad.push(vals[3]);
+            pos = next;
+            continue;
+        }
+        // The general path: any other number form, a row longer than 64 bytes, the last
+        // rows of the file, and every error.
         let row_start = pos;
         let mut vals = [0.0f64; 4];
         for (col, slot) in vals.iter_mut().enumerate() {
@@ -144,6 +170,234 @@ pub fn parse_stroke_csv(bytes: &[u8], path: &Path, out: &mut Stroke) -> Result<(
         });
     }
     Ok(())
+}
+
+/// The fast path for the row at body offset `pos` (`b[body_start..]` is the body).
+///
+/// One pass of vector compares over the 64 bytes from the row's start ([`classify`])
+/// gives bit masks of its commas and newlines, points, minus signs and of the bytes that
+/// may appear at all; bit operations on those masks find the four fields, check that each
+/// is a plain decimal `-?d{1,8}(.d{1,16})?` of at most 19 digits, and locate its point,
+/// and [`decimal::mantissa`] / [`decimal::to_f64`] convert it exactly. No field waits on
+/// the length of the one before, so the processor overlaps them. Returns the values and
+/// the offset of the next row, or `None` when the row is anything else (another number
+/// form, longer than 64 bytes, among the last 64 bytes of the file, or wrong) — then the
+/// general path reads it or says what is wrong with it.
+#[inline(always)]
+fn fast_row(b: &[u8], body_start: usize, pos: usize) -> Option<([f64; 4], usize)> {
+    let p = body_start + pos;
+    // The window: the row's 64 bytes and the 16 before them (the header is longer), which
+    // the mantissa loads may touch (masked out).
+    let win: &[u8; 80] = b.get(p.checked_sub(16)?..p + 64)?.try_into().ok()?;
+    let row: &[u8; 64] = win[16..].try_into().ok()?;
+    let m = classify(row);
+    let c0 = m.seps.trailing_zeros() as usize;
+    let r = m.seps & m.seps.wrapping_sub(1);
+    let c1 = r.trailing_zeros() as usize;
+    let r = r & r.wrapping_sub(1);
+    let c2 = r.trailing_zeros() as usize;
+    let r = r & r.wrapping_sub(1);
+    if r == 0 {
+        return None; // fewer than four separators in the window
+    }
+    let c3 = r.trailing_zeros() as usize;
+    // Three commas, then the newline: the only newline at or before c3 is c3.
+    let upto = (1u64 << c3) | ((1u64 << c3) - 1);
+    if m.newlines & upto != 1 << c3 {
+        return None;
+    }
+    let e3 = c3 - usize::from(row[(c3 - 1) & 63] == b'\r');
+    let span = (1u64 << e3) - 1;
+    // Only digits, separators, points and minus signs, and minus signs only where a field
+    // starts.
+    let starts = 1 | (2 << c0) | (2 << c1) | (2 << c2);
+    if (span & !m.allowed) | (span & m.minus & !starts) != 0 {
+        return None;
+    }
+    let f = [
+        Field::new(&m, 0, c0),
+        Field::new(&m, c0 + 1, c1),
+        Field::new(&m, c1 + 1, c2),
+        Field::new(&m, c2 + 1, e3),
+    ];
+    if !(f[0].ok & f[1].ok & f[2].ok & f[3].ok) {
+        return None;
+    }
+    let vals = [
+        f[0].value(win)?,
+        f[1].value(win)?,
+        f[2].value(win)?,
+        f[3].value_flat(win)?,
+    ];
+    Some((vals, pos + c3 + 1))
+}
+
+/// One field of a row on the fast path: `[s, e)` in the window's row coordinates.
+#[derive(Clone, Copy)]
+struct Field {
+    ok: bool,
+    neg: bool,
+    /// End of the integer digits (exclusive).
+    int_end: usize,
+    int_len: usize,
+    end: usize,
+    frac_len: usize,
+}
+
+impl Field {
+    /// Reads the shape of the field `[s, e)` from the masks: an optional minus at `s`, at
+    /// most one point with at least one digit on each side, 1–8 integer and at most 16
+    /// fraction digits, 19 in all (every other byte is already known to be a digit).
+    #[inline(always)]
+    fn new(m: &Classes, s: usize, e: usize) -> Field {
+        let neg = (m.minus >> s) & 1 == 1;
+        let q = s + usize::from(neg);
+        let bits = ((1u64 << e) - 1) & !((1u64 << q) - 1);
+        let dots = m.dots & bits;
+        let has_dot = dots != 0;
+        let dot = dots.trailing_zeros() as usize;
+        let int_len = if has_dot { dot - q } else { e - q };
+        let frac_len = if has_dot { e - dot - 1 } else { 0 };
+        let ok = (dots & dots.wrapping_sub(1) == 0)
+            & (1..=8).contains(&int_len)
+            & (frac_len <= 16)
+            & (!has_dot | (frac_len >= 1))
+            & (int_len + frac_len <= 19);
+        Field {
+            ok,
+            neg,
+            int_end: q + int_len,
+            int_len,
+            end: e,
+            frac_len,
+        }
+    }
+
+    /// The field's value, exact; `None` in the rare case left to the general reader.
+    #[inline(always)]
+    fn value(self, win: &[u8; 80]) -> Option<f64> {
+        let w = self.mantissa(win);
+        let v = decimal::to_f64(w, self.frac_len)?;
+        Some(if self.neg { -v } else { v })
+    }
+
+    /// [`Field::value`] with [`decimal::to_f64_flat`]: for the angle column, whose
+    /// 16- and 17-digit values alternate at random.
+    #[inline(always)]
+    fn value_flat(self, win: &[u8; 80]) -> Option<f64> {
+        let w = self.mantissa(win);
+        let v = decimal::to_f64_flat(w, self.frac_len)?;
+        Some(if self.neg { -v } else { v })
+    }
+
+    /// The digits as an integer, from three eight-byte words of the window.
+    #[inline(always)]
+    fn mantissa(self, win: &[u8; 80]) -> u64 {
+        // The eight bytes ending at row offset `at` (window offset `at + 16`).
+        let word = |at: usize| {
+            let i = at.wrapping_add(8).min(72);
+            u64::from_le_bytes(win[i..i + 8].try_into().unwrap_or([0; 8]))
+        };
+        decimal::mantissa(
+            word(self.int_end),
+            self.int_len,
+            word(self.end.wrapping_sub(8)),
+            word(self.end),
+            self.frac_len,
+        )
+    }
+}
+
+/// Bit masks over a 64-byte window (bit `i` for byte `i`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Classes {
+    /// `,` or `\n`.
+    seps: u64,
+    /// `\n`.
+    newlines: u64,
+    /// `.`.
+    dots: u64,
+    /// `-`.
+    minus: u64,
+    /// A digit, `,`, `\n`, `.` or `-`.
+    allowed: u64,
+}
+
+/// Classifies the bytes of a 64-byte window.
+#[inline(always)]
+fn classify(w: &[u8; 64]) -> Classes {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        classify_sse2(w)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        classify_scalar(w)
+    }
+}
+
+/// [`classify`] with SSE2 (part of every x86-64 processor): per 16 bytes, five compares
+/// and a digit test (`b − '0' ≤ 9` unsigned, as `min(b − '0', 9) = b − '0'`).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn classify_sse2(w: &[u8; 64]) -> Classes {
+    use std::arch::x86_64::{
+        _mm_cmpeq_epi8, _mm_loadu_si128, _mm_min_epu8, _mm_movemask_epi8, _mm_or_si128,
+        _mm_set1_epi8, _mm_sub_epi8,
+    };
+    let mut c = Classes {
+        seps: 0,
+        newlines: 0,
+        dots: 0,
+        minus: 0,
+        allowed: 0,
+    };
+    // SAFETY: SSE2 is enabled (the cfg above), and `w` is 64 bytes long, so the 16 bytes
+    // at 16·k (k < 4) are inside it; the load has no alignment requirement.
+    unsafe {
+        let splat = |x: u8| _mm_set1_epi8(x as i8);
+        let (comma, newline, point, minus) = (splat(b','), splat(b'\n'), splat(b'.'), splat(b'-'));
+        let (zero, nine) = (splat(b'0'), splat(9));
+        let bits = |v| u64::from(_mm_movemask_epi8(v) as u16);
+        for k in 0..4 {
+            let v = _mm_loadu_si128(w.as_ptr().add(16 * k).cast());
+            let nl = _mm_cmpeq_epi8(v, newline);
+            let sep = _mm_or_si128(_mm_cmpeq_epi8(v, comma), nl);
+            let dot = _mm_cmpeq_epi8(v, point);
+            let neg = _mm_cmpeq_epi8(v, minus);
+            let d = _mm_sub_epi8(v, zero);
+            let digit = _mm_cmpeq_epi8(_mm_min_epu8(d, nine), d);
+            let allowed = _mm_or_si128(_mm_or_si128(digit, sep), _mm_or_si128(dot, neg));
+            let sh = 16 * k;
+            c.seps |= bits(sep) << sh;
+            c.newlines |= bits(nl) << sh;
+            c.dots |= bits(dot) << sh;
+            c.minus |= bits(neg) << sh;
+            c.allowed |= bits(allowed) << sh;
+        }
+    }
+    c
+}
+
+/// [`classify`] one byte at a time (other architectures; the reference in tests).
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
+fn classify_scalar(w: &[u8; 64]) -> Classes {
+    let mut c = Classes {
+        seps: 0,
+        newlines: 0,
+        dots: 0,
+        minus: 0,
+        allowed: 0,
+    };
+    for (i, &x) in w.iter().enumerate() {
+        let bit = |y: bool| u64::from(y) << i;
+        c.seps |= bit(x == b',' || x == b'\n');
+        c.newlines |= bit(x == b'\n');
+        c.dots |= bit(x == b'.');
+        c.minus |= bit(x == b'-');
+        c.allowed |= bit(x.is_ascii_digit() || matches!(x, b',' | b'\n' | b'.' | b'-'));
+    }
+    c
 }
 
 #[cold]
@@ -385,5 +639,184 @@ mod tests {
         let mut s = Stroke::default();
         let e = parse_stroke_csv(rows(10).as_bytes(), Path::new("s.csv"), &mut s).unwrap_err();
         assert!(e.to_string().contains("10 samples"), "{e}");
+    }
+
+    /// A small deterministic generator (SplitMix64).
+    struct Mix(u64);
+    impl Mix {
+        fn next(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// A field as a stroke file may hold it: mostly plain decimals of the files' ranges,
+    /// sometimes another valid form, sometimes something wrong.
+    fn token(g: &mut Mix) -> String {
+        token_of(g).0
+    }
+
+    /// [`token`] and whether it is of the fast path's form by construction.
+    fn token_of(g: &mut Mix) -> (String, bool) {
+        const ODD: [&str; 24] = [
+            "0",
+            "-0",
+            "-0.0",
+            "1e-3",
+            "2.5E2",
+            ".5",
+            "5.",
+            "+1",
+            "-.5",
+            "inf",
+            "nan",
+            "",
+            " 1",
+            "1 ",
+            "1.5x",
+            "--1",
+            "1.2.3",
+            "0x1",
+            "\"1\"",
+            "1;2",
+            "-",
+            "12345678901234567890",
+            "0.12345678901234567",
+            "-123456789.5",
+        ];
+        let kind = g.next() % 10;
+        let t = match kind {
+            0 => ODD[(g.next() % ODD.len() as u64) as usize].to_string(),
+            1 => format!("{}", (g.unit() - 0.5) * 1e9),
+            2 => format!("{}", g.unit() * 1e-6),
+            3 => format!("{}", f64::from_bits(g.next())),
+            4 | 5 => format!("{}", (g.unit() - 0.5) * 400.0),
+            6 => format!("{}", ((g.unit() - 0.5) * 4096.0).round() / 1024.0),
+            _ => format!("{}", (g.next() % 5000) as f64 * 0.001),
+        };
+        let (int, frac) = t
+            .trim_start_matches('-')
+            .split_once('.')
+            .unwrap_or((&t, ""));
+        let plain = kind >= 4 && int.len() <= 8 && frac.len() <= 16;
+        (t, plain)
+    }
+
+    #[test]
+    fn fast_path_agrees_with_the_general_reader() {
+        let mut g = Mix(7);
+        let (mut fast, mut total) = (0, 0);
+        for _ in 0..200_000 {
+            let fields = match g.next() % 20 {
+                0 => 3,
+                1 => 5,
+                _ => 4,
+            };
+            let (toks, plain): (Vec<String>, Vec<bool>) =
+                (0..fields).map(|_| token_of(&mut g)).unzip();
+            let end = if g.next().is_multiple_of(4) {
+                "\r\n"
+            } else {
+                "\n"
+            };
+            let row = format!("{}{end}", toks.join(","));
+            let must = fields == 4 && plain.iter().all(|&p| p) && row.len() <= 64;
+            let text = format!("{STROKE_HEADER}\n{row}{}", "0,0,0,0\n".repeat(10));
+            let b = text.as_bytes();
+            let body_start = STROKE_HEADER.len() + 1;
+            total += 1;
+            let Some((vals, next)) = fast_row(b, body_start, 0) else {
+                // Rare values near a rounding boundary may decline; none of these forms.
+                assert!(!must, "{row:?}");
+                continue;
+            };
+            fast += 1;
+            assert_eq!(next, row.len(), "{row:?}");
+            assert_eq!(toks.len(), 4, "{row:?}");
+            for (v, t) in vals.iter().zip(&toks) {
+                let want: f64 = fast_float2::parse(t).unwrap_or_else(|_| panic!("{row:?}: {t:?}"));
+                assert_eq!(v.to_bits(), want.to_bits(), "{row:?}: {t:?}");
+                assert_eq!(want.to_bits(), t.parse::<f64>().unwrap().to_bits(), "{t:?}");
+            }
+        }
+        assert!(fast > total / 10, "{fast} of {total}");
+    }
+
+    #[test]
+    fn whole_files_of_mixed_forms_read_as_the_general_reader_does() {
+        let mut g = Mix(8);
+        for _ in 0..200 {
+            let n = 60 + (g.next() % 400) as usize;
+            let mut text = format!("{STROKE_HEADER}\n");
+            let mut want = [vec![], vec![], vec![], vec![]];
+            for k in 0..n {
+                let mut toks = vec![format!("{}", k as f64 * 0.001 + 1.0)];
+                while toks.len() < 4 {
+                    // Any token the general reader takes whole: plain or not.
+                    let t = token(&mut g);
+                    let whole = fast_float2::parse_partial::<f64, _>(t.as_bytes())
+                        .is_ok_and(|(v, used)| used == t.len() && v.is_finite());
+                    if whole {
+                        toks.push(t);
+                    }
+                }
+                for (col, t) in want.iter_mut().zip(&toks) {
+                    col.push(fast_float2::parse::<f64, _>(t).unwrap());
+                }
+                text.push_str(&toks.join(","));
+                text.push_str(if g.next().is_multiple_of(8) {
+                    "\r\n"
+                } else {
+                    "\n"
+                });
+            }
+            if g.next().is_multiple_of(2) {
+                text.pop(); // the last line may lack its ending
+                if text.ends_with('\r') {
+                    text.pop();
+                }
+            }
+            let mut s = Stroke::default();
+            parse_stroke_csv(text.as_bytes(), Path::new("s.csv"), &mut s).unwrap();
+            for (got, want) in [&s.time_s, &s.current_a, &s.voltage_v, &s.angle_rad]
+                .iter()
+                .zip(&want)
+            {
+                let got: Vec<u64> = got.iter().map(|v| v.to_bits()).collect();
+                let want: Vec<u64> = want.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, want);
+            }
+        }
+    }
+
+    #[test]
+    fn classify_matches_the_scalar_reference() {
+        let mut g = Mix(9);
+        const BYTES: &[u8] = b"0123456789,.-\n\r+eE x;\"/:\xff\xfa\x2f\x3a\x00";
+        for _ in 0..20_000 {
+            let mut w = [0u8; 64];
+            for x in &mut w {
+                *x = if g.next().is_multiple_of(8) {
+                    g.next() as u8
+                } else {
+                    BYTES[(g.next() % BYTES.len() as u64) as usize]
+                };
+            }
+            assert_eq!(classify(&w), classify_scalar(&w));
+        }
+    }
+
+    #[test]
+    fn errors_on_the_fast_path_name_the_row() {
+        // Rows that the fast path reads in full still get the time check, with the line.
+        let text = rows(100).replacen("0.05,", "0.049,", 1);
+        let (l, c, m) = err(&text);
+        assert_eq!((l, c), (52, 1), "{m}");
     }
 }
