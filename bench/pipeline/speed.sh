@@ -3,7 +3,7 @@
 # implementation of the estimation stage alone (numpy_estimate.py), on the same files:
 # operations of two 3 s strokes at 1 ms (doorwatch's simulator, 300 operations, a third
 # each normal, roller, nut). Prints, for both, the wall time and the CPU time (user +
-# system) per operation — medians of 5 runs (NumPy: 3) after a warm-up that fills the page cache —
+# system) per operation — medians of 11 runs (NumPy: 3; a doorwatch run is 6× shorter, so it gets more) after a warm-up that fills the page cache —
 # and the ratios; doorwatch on one thread (the like-for-like figure: the NumPy script is
 # single-threaded) and on every core (what `doorwatch diagnose` does by default).
 # The machine may be shared: the CPU figures are the ones to compare then.
@@ -33,14 +33,14 @@ run_dw() { # THREADS
   { time "$dw" diagnose "$work/speed-test" --model "$work/speed-model.json" --threads "$1" >/dev/null 2>&1; } 2>&1 \
     | awk '{ printf "%s %.6f\n", $1, $2 + $3 }'
 }
-med() { sort -g | sed -n 3p; }
+med() { sort -g | sed -n 6p; }
 "$dw" diagnose "$work/speed-test" --model "$work/speed-model.json" --threads 1 >/dev/null 2>&1
 declare -A W C
 for t in 1 "$ncpu"; do
-  runs=$(for k in 1 2 3 4 5; do run_dw "$t"; done)
+  runs=$(for k in $(seq 11); do run_dw "$t"; done)
   W[$t]=$(echo "$runs" | awk '{print $1}' | med)
   C[$t]=$(echo "$runs" | awk '{print $2}' | med)
-  printf 'doorwatch diagnose (%d thread(s), CSV → diagnosis, all stages): %d operations, wall %.3f s = %.0f µs/operation, CPU %.3f s = %.0f µs/operation (medians of 5)\n' \
+  printf 'doorwatch diagnose (%d thread(s), CSV → diagnosis, all stages): %d operations, wall %.3f s = %.0f µs/operation, CPU %.3f s = %.0f µs/operation (medians of 11)\n' \
     "$t" "$n" "${W[$t]}" "$(echo "1000000 * ${W[$t]} / $n" | bc -l)" "${C[$t]}" "$(echo "1000000 * ${C[$t]} / $n" | bc -l)"
 done
 np_out=$(OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 "$py" "$here/numpy_estimate.py" "$work/speed-test" --kt "$kt" --repeat 3)
