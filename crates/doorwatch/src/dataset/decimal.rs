@@ -191,18 +191,24 @@ fn long_parts(w: u64, k: usize) -> (f64, bool) {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    /// A small deterministic generator (SplitMix64).
-    struct Mix(u64);
+    /// A small deterministic generator (SplitMix64), for this module's tests and the
+    /// stroke reader's.
+    pub(crate) struct Mix(pub(crate) u64);
     impl Mix {
-        fn next(&mut self) -> u64 {
+        pub(crate) fn next(&mut self) -> u64 {
             self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
             let mut z = self.0;
             z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
+        }
+
+        /// Uniform in [0, 1).
+        pub(crate) fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
         }
     }
 
@@ -291,8 +297,8 @@ mod tests {
         for i in 0..400_000 {
             let x = match i % 3 {
                 // The stroke files' range: angles of many turns, currents, times.
-                0 => (g.next() >> 11) as f64 / (1u64 << 53) as f64 * 300.0,
-                1 => ((g.next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 20.0,
+                0 => g.unit() * 300.0,
+                1 => (g.unit() - 0.5) * 20.0,
                 _ => (g.next() % 100_000) as f64 * 0.001,
             };
             let s = format!("{x}");
@@ -359,7 +365,7 @@ mod tests {
         let (mut long, mut decided) = (0, 0);
         for _ in 0..60_000 {
             let scale = [1.0, 10.0, 1e3, 1e5, 1e7][(g.next() % 5) as usize];
-            let x = (1.0 + (g.next() >> 11) as f64 / (1u64 << 53) as f64) * scale;
+            let x = (1.0 + g.unit()) * scale;
             let y = x.next_up();
             let (dx, dy) = (exact_digits(x, frac), exact_digits(y, frac));
             assert_eq!(dx.len(), dy.len());

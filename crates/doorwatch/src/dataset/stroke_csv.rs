@@ -309,7 +309,7 @@ impl Field {
 }
 
 /// Bit masks over a 64-byte window (bit `i` for byte `i`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 struct Classes {
     /// `,` or `\n`.
     seps: u64,
@@ -345,13 +345,7 @@ fn classify_sse2(w: &[u8; 64]) -> Classes {
         _mm_cmpeq_epi8, _mm_loadu_si128, _mm_min_epu8, _mm_movemask_epi8, _mm_or_si128,
         _mm_set1_epi8, _mm_sub_epi8,
     };
-    let mut c = Classes {
-        seps: 0,
-        newlines: 0,
-        dots: 0,
-        minus: 0,
-        allowed: 0,
-    };
+    let mut c = Classes::default();
     // SAFETY: SSE2 is enabled (the cfg above), and `w` is 64 bytes long, so the 16 bytes
     // at 16·k (k < 4) are inside it; the load has no alignment requirement.
     unsafe {
@@ -382,13 +376,7 @@ fn classify_sse2(w: &[u8; 64]) -> Classes {
 /// [`classify`] one byte at a time (other architectures; the reference in tests).
 #[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
 fn classify_scalar(w: &[u8; 64]) -> Classes {
-    let mut c = Classes {
-        seps: 0,
-        newlines: 0,
-        dots: 0,
-        minus: 0,
-        allowed: 0,
-    };
+    let mut c = Classes::default();
     for (i, &x) in w.iter().enumerate() {
         let bit = |y: bool| u64::from(y) << i;
         c.seps |= bit(x == b',' || x == b'\n');
@@ -545,6 +533,7 @@ fn row_error(body: &[u8], line: usize, fault: Fault, path: &Path) -> DatasetErro
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dataset::decimal::tests::Mix;
 
     fn rows(n: usize) -> String {
         let mut s = String::from("time_s,current_a,voltage_v,angle_rad\n");
@@ -639,21 +628,6 @@ mod tests {
         let mut s = Stroke::default();
         let e = parse_stroke_csv(rows(10).as_bytes(), Path::new("s.csv"), &mut s).unwrap_err();
         assert!(e.to_string().contains("10 samples"), "{e}");
-    }
-
-    /// A small deterministic generator (SplitMix64).
-    struct Mix(u64);
-    impl Mix {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
-        fn unit(&mut self) -> f64 {
-            (self.next() >> 11) as f64 / (1u64 << 53) as f64
-        }
     }
 
     /// A field as a stroke file may hold it: mostly plain decimals of the files' ranges,
