@@ -100,57 +100,15 @@ pub fn parse_stroke_csv(bytes: &[u8], path: &Path, out: &mut Stroke) -> Result<(
     let n = body.len();
     while pos < n {
         line += 1;
-        if let Some((vals, next)) = fast_row(b, body_start, pos) {
-            let t = vals[0];
-            if t <= prev {
-                let start = pos;
-                return Err(row_error(body, line, Fault::Time { start, prev, t }, path));
-            }
-            prev = t;
-            out.time_s.push(t);
-            out.current_a.push(vals[1]);
-            out.voltage_v.push(vals[2]);
-            out.angle_rad.push(vals[3]);
-            pos = next;
-            continue;
-        }
-        // The general path: any other number form, a row longer than 64 bytes, the last
-        // rows of the file, and every error.
-        let row_start = pos;
-        let mut vals = [0.0f64; 4];
-        for (col, slot) in vals.iter_mut().enumerate() {
-            let start = pos;
-            let (v, used) = match fast_float2::parse_partial::<f64, _>(&body[pos..]) {
-                Ok(x) => x,
-                Err(_) => return Err(row_error(body, line, Fault::Field { col, start }, path)),
-            };
-            pos += used;
-            if !v.is_finite() {
-                return Err(row_error(body, line, Fault::NotFinite { col, start }, path));
-            }
-            *slot = v;
-            let ok = if col < 3 {
-                let ok = pos < n && body[pos] == b',';
-                pos += 1;
-                ok
-            } else if pos == n {
-                true
-            } else if body[pos] == b'\n' {
-                pos += 1;
-                true
-            } else if body[pos] == b'\r' && pos + 1 < n && body[pos + 1] == b'\n' {
-                pos += 2;
-                true
-            } else {
-                false
-            };
-            if !ok {
-                return Err(row_error(body, line, Fault::Field { col, start }, path));
-            }
-        }
+        let (vals, next) = match fast_row(b, body_start, pos) {
+            Some(x) => x,
+            // Any other number form, a row longer than 64 bytes, the last rows of the
+            // file, and every error.
+            None => general_row(body, pos, line, path)?,
+        };
         let [t, i, v, a] = vals;
         if t <= prev {
-            let start = row_start;
+            let start = pos;
             return Err(row_error(body, line, Fault::Time { start, prev, t }, path));
         }
         prev = t;
@@ -158,6 +116,7 @@ pub fn parse_stroke_csv(bytes: &[u8], path: &Path, out: &mut Stroke) -> Result<(
         out.current_a.push(i);
         out.voltage_v.push(v);
         out.angle_rad.push(a);
+        pos = next;
     }
     let rows = out.time_s.len();
     if rows < Operation::MIN_SAMPLES {
@@ -170,6 +129,50 @@ pub fn parse_stroke_csv(bytes: &[u8], path: &Path, out: &mut Stroke) -> Result<(
         });
     }
     Ok(())
+}
+
+/// The general path for the row at body offset `pos`: `fast-float2` field by field, any
+/// decimal form; returns the values and the offset of the next row, or the error with its
+/// line and column.
+fn general_row(
+    body: &[u8],
+    mut pos: usize,
+    line: usize,
+    path: &Path,
+) -> Result<([f64; 4], usize), DatasetError> {
+    let n = body.len();
+    let mut vals = [0.0f64; 4];
+    for (col, slot) in vals.iter_mut().enumerate() {
+        let start = pos;
+        let (v, used) = match fast_float2::parse_partial::<f64, _>(&body[pos..]) {
+            Ok(x) => x,
+            Err(_) => return Err(row_error(body, line, Fault::Field { col, start }, path)),
+        };
+        pos += used;
+        if !v.is_finite() {
+            return Err(row_error(body, line, Fault::NotFinite { col, start }, path));
+        }
+        *slot = v;
+        let ok = if col < 3 {
+            let ok = pos < n && body[pos] == b',';
+            pos += 1;
+            ok
+        } else if pos == n {
+            true
+        } else if body[pos] == b'\n' {
+            pos += 1;
+            true
+        } else if body[pos] == b'\r' && pos + 1 < n && body[pos + 1] == b'\n' {
+            pos += 2;
+            true
+        } else {
+            false
+        };
+        if !ok {
+            return Err(row_error(body, line, Fault::Field { col, start }, path));
+        }
+    }
+    Ok((vals, pos))
 }
 
 /// The fast path for the row at body offset `pos` (`b[body_start..]` is the body).
@@ -224,10 +227,10 @@ fn fast_row(b: &[u8], body_start: usize, pos: usize) -> Option<([f64; 4], usize)
         return None;
     }
     let vals = [
-        f[0].value(win)?,
-        f[1].value(win)?,
-        f[2].value(win)?,
-        f[3].value_flat(win)?,
+        f[0].value(win, false)?,
+        f[1].value(win, false)?,
+        f[2].value(win, false)?,
+        f[3].value(win, true)?,
     ];
     Some((vals, pos + c3 + 1))
 }
@@ -274,19 +277,16 @@ impl Field {
     }
 
     /// The field's value, exact; `None` in the rare case left to the general reader.
+    /// `flat` converts with [`decimal::to_f64_flat`] instead of [`decimal::to_f64`]: for
+    /// the angle column, whose 16- and 17-digit values alternate at random.
     #[inline(always)]
-    fn value(self, win: &[u8; 80]) -> Option<f64> {
+    fn value(self, win: &[u8; 80], flat: bool) -> Option<f64> {
         let w = self.mantissa(win);
-        let v = decimal::to_f64(w, self.frac_len)?;
-        Some(if self.neg { -v } else { v })
-    }
-
-    /// [`Field::value`] with [`decimal::to_f64_flat`]: for the angle column, whose
-    /// 16- and 17-digit values alternate at random.
-    #[inline(always)]
-    fn value_flat(self, win: &[u8; 80]) -> Option<f64> {
-        let w = self.mantissa(win);
-        let v = decimal::to_f64_flat(w, self.frac_len)?;
+        let v = if flat {
+            decimal::to_f64_flat(w, self.frac_len)?
+        } else {
+            decimal::to_f64(w, self.frac_len)?
+        };
         Some(if self.neg { -v } else { v })
     }
 
