@@ -42,6 +42,8 @@ fn main() {
             door_id: "T01-D1".into(),
             profile_s: 3.0,
             label: None,
+            started_at: None,
+            ambient_c: None,
             strokes: Strokes {
                 open: stroke(1.0, k),
                 close: stroke(-1.0, k + 1000),

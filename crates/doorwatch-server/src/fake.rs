@@ -230,6 +230,8 @@ mod tests {
             door_id: "T01-D1".into(),
             profile_s: 3.0,
             label: None,
+            started_at: None,
+            ambient_c: None,
             strokes: Strokes {
                 open: stroke(0.02, 0.3, 0.7, 1.0),
                 close: stroke(0.02, 0.3, 0.7, -1.0),

@@ -1100,6 +1100,8 @@ mod tests {
             door_id: "T01-D1".into(),
             profile_s: 3.0,
             label: None,
+            started_at: None,
+            ambient_c: None,
             strokes: Strokes { open: s, close },
         }
     }

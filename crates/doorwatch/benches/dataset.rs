@@ -60,6 +60,8 @@ fn operation(k: usize) -> Operation {
         door_id: format!("T01-D{}", k % 8 + 1),
         profile_s: [2.5, 3.0, 3.5, 4.0][k % 4],
         label: Some("normal".into()),
+        started_at: None,
+        ambient_c: None,
         strokes: Strokes {
             open: stroke(2 * k as u64, 1.0),
             close: stroke(2 * k as u64 + 1, -1.0),

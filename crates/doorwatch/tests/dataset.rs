@@ -82,6 +82,8 @@ fn op(k: usize, n: usize) -> Operation {
             1 => Some("roller".into()),
             _ => None,
         },
+        started_at: None,
+        ambient_c: None,
         strokes: Strokes {
             open: tricky_stroke(2 * k as u64 + 1, n + k),
             close: tricky_stroke(2 * k as u64 + 2, n + 2 * k),

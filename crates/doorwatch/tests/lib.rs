@@ -6,3 +6,4 @@ mod diagnose;
 mod estimate;
 mod identify;
 mod sim;
+mod timed;

@@ -26,7 +26,9 @@ operation, agreeing on door_id, profile_s and label; stroke files that exist ins
 folder; truth.csv, answers.csv and dataset.toml.
 
 Prints the operations read and skipped, the doors, a table of labels x profile settings,
-the range of sample periods and stroke lengths, which optional files are present, and
+the range of sample periods and stroke lengths, when the operations have them the time
+span of `started_at`, the operations per door and the range of `ambient_c`, which
+optional files are present, and
 every problem with its location (file:line:column: message). Exits with status 1 if there
 is any problem, so that it can gate an export pipeline.
 
@@ -99,6 +101,109 @@ impl Range {
 }
 
 #[derive(Debug, Serialize)]
+struct TimeSpan {
+    /// The earliest `started_at`, RFC 3339 UTC.
+    first: String,
+    /// The latest `started_at`, RFC 3339 UTC.
+    last: String,
+    /// `last − first`, s.
+    duration_s: f64,
+    /// Operations read that have no `started_at`.
+    operations_without_time: usize,
+}
+
+#[derive(Debug, Serialize)]
+struct PerDoor {
+    doors: usize,
+    min: usize,
+    /// The median of the doors' operation counts (the mean of the middle two for an even
+    /// number of doors).
+    median: f64,
+    max: usize,
+}
+
+#[derive(Debug, Serialize)]
+struct Ambient {
+    min: f64,
+    max: f64,
+    /// Operations read whose `ambient_c` is unknown.
+    unknown: usize,
+}
+
+/// What `started_at` and `ambient_c` of the operations read add to the summary.
+#[derive(Default)]
+struct Extras {
+    first: Option<jiff::Timestamp>,
+    last: Option<jiff::Timestamp>,
+    timed: usize,
+    ambient: Option<Range>,
+    with_ambient: usize,
+    per_door: HashMap<String, usize>,
+}
+
+impl Extras {
+    fn add(&mut self, op: &doorwatch::Operation) {
+        *self.per_door.entry(op.door_id.clone()).or_default() += 1;
+        if let Some(t) = op.started_at {
+            self.timed += 1;
+            self.first = Some(self.first.map_or(t, |f| f.min(t)));
+            self.last = Some(self.last.map_or(t, |l| l.max(t)));
+        }
+        if let Some(a) = op.ambient_c {
+            self.with_ambient += 1;
+            Range::add(&mut self.ambient, a);
+        }
+    }
+
+    fn finish(self, s: &mut Summary) {
+        if let (Some(first), Some(last)) = (self.first, self.last) {
+            s.time_span = Some(TimeSpan {
+                first: doorwatch::dataset::format_time(first),
+                last: doorwatch::dataset::format_time(last),
+                duration_s: last.duration_since(first).as_secs_f64(),
+                operations_without_time: s.operations - self.timed,
+            });
+            let mut counts: Vec<usize> = self.per_door.into_values().collect();
+            counts.sort_unstable();
+            let n = counts.len();
+            if n > 0 {
+                let median = if n % 2 == 1 {
+                    counts[n / 2] as f64
+                } else {
+                    (counts[n / 2 - 1] + counts[n / 2]) as f64 / 2.0
+                };
+                s.operations_per_door = Some(PerDoor {
+                    doors: n,
+                    min: counts[0],
+                    median,
+                    max: counts[n - 1],
+                });
+            }
+        }
+        if let Some(r) = self.ambient {
+            s.ambient_c = Some(Ambient {
+                min: r.min,
+                max: r.max,
+                unknown: s.operations - self.with_ambient,
+            });
+        }
+    }
+}
+
+/// A duration for people: seconds, minutes, hours or days.
+fn fmt_duration(secs: f64) -> String {
+    if secs < 120.0 {
+        format!("{secs:.0} s")
+    } else if secs < 7200.0 {
+        format!("{:.1} min", secs / 60.0)
+    } else if secs < 172_800.0 {
+        format!("{:.1} h", secs / 3600.0)
+    } else {
+        format!("{:.1} days", secs / 86_400.0)
+    }
+}
+
+#[derive(Debug, Serialize)]
 struct FileSummary {
     present: bool,
     rows: Option<usize>,
@@ -128,6 +233,15 @@ struct Summary {
     stroke_samples: Option<Range>,
     /// Stroke duration, min and max, s.
     stroke_duration_s: Option<Range>,
+    /// When the operations started (only when some operation has `started_at`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    time_span: Option<TimeSpan>,
+    /// Operations per door (only when some operation has `started_at`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    operations_per_door: Option<PerDoor>,
+    /// Ambient temperature, °C (only when some operation has `ambient_c`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ambient_c: Option<Ambient>,
     truth: FileSummary,
     answers: FileSummary,
     info: Option<DatasetInfo>,
@@ -169,6 +283,9 @@ fn summarise(args: &Args) -> Summary {
         sample_period_s: None,
         stroke_samples: None,
         stroke_duration_s: None,
+        time_span: None,
+        operations_per_door: None,
+        ambient_c: None,
         truth: FileSummary {
             present: false,
             rows: None,
@@ -200,6 +317,7 @@ fn summarise(args: &Args) -> Summary {
     let mut doors = BTreeSet::new();
     let mut profiles: Vec<f64> = Vec::new();
     let mut labels_of: HashMap<String, Option<String>> = HashMap::new();
+    let mut extras = Extras::default();
     match src.batches(&opts, 256) {
         Err(e) => s.problems.push(Problem::of(None, &e)),
         Ok(mut batches) => {
@@ -218,6 +336,7 @@ fn summarise(args: &Args) -> Summary {
                 s.skipped += b.skipped.len();
                 for op in &b.operations {
                     s.operations += 1;
+                    extras.add(op);
                     doors.insert(op.door_id.clone());
                     if !profiles.contains(&op.profile_s) {
                         profiles.push(op.profile_s);
@@ -245,6 +364,7 @@ fn summarise(args: &Args) -> Summary {
         }
     }
     pb.finish_and_clear();
+    extras.finish(&mut s);
     profiles.sort_by(f64::total_cmp);
     s.profiles_s = profiles;
     s.doors = doors.len();
@@ -359,6 +479,42 @@ fn print_table(s: &Summary, max_problems: usize) {
         fmt_range(s.stroke_samples, 1.0, 0, "samples"),
     );
     line("stroke length", fmt_range(s.stroke_duration_s, 1.0, 3, "s"));
+    if let Some(t) = &s.time_span {
+        let without = match t.operations_without_time {
+            0 => String::new(),
+            n => format!("; {n} operation(s) without `started_at`"),
+        };
+        line(
+            "time span",
+            format!(
+                "{} – {} ({}{without})",
+                t.first,
+                t.last,
+                fmt_duration(t.duration_s)
+            ),
+        );
+    }
+    if let Some(p) = &s.operations_per_door {
+        line(
+            "ops per door",
+            format!(
+                "min {}, median {}, max {} ({} doors)",
+                p.min, p.median, p.max, p.doors
+            ),
+        );
+    }
+    if let Some(a) = &s.ambient_c {
+        let range = fmt_range(
+            Some(Range {
+                min: a.min,
+                max: a.max,
+            }),
+            1.0,
+            1,
+            "°C",
+        );
+        line("ambient", format!("{range} ({} unknown)", a.unknown));
+    }
     let file = |f: &FileSummary, name: &str| -> String {
         if !f.present {
             return "absent".into();

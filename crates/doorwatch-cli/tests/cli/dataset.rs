@@ -30,6 +30,8 @@ fn op(k: usize) -> Operation {
         door_id: format!("T01-D{}", k % 2 + 1),
         profile_s: [2.5, 3.0][k % 2],
         label: Some(["normal", "roller", "nut"][k % 3].to_string()),
+        started_at: None,
+        ambient_c: None,
         strokes: Strokes {
             open: stroke(2 * k as u64, 60 + k, 1.0),
             close: stroke(2 * k as u64 + 1, 70 + k, -1.0),

@@ -39,6 +39,8 @@ fn dataset(dir: &TempDir, bad_second: bool) -> std::path::PathBuf {
             door_id: "T01-D1".into(),
             profile_s: 2.0,
             label: Some(label.into()),
+            started_at: None,
+            ambient_c: None,
             strokes: Strokes {
                 open: stroke(1.0, bump, 500),
                 close,

@@ -11,3 +11,4 @@ mod roughset;
 #[cfg(feature = "server")]
 mod serve;
 mod simulate;
+mod timed;

@@ -30,6 +30,8 @@ fn op(door: &str, id: &str, n: usize, beta: f64) -> Operation {
         door_id: door.into(),
         profile_s: 3.0,
         label: None,
+        started_at: None,
+        ambient_c: None,
         strokes: Strokes {
             open: stroke(n, 1.0, beta),
             close: stroke(n, -1.0, 0.8),

@@ -255,7 +255,38 @@ fn bad_bodies() -> Vec<(&'static str, Vec<u8>, u16, &'static str)> {
             400,
             "unknown field `middle`",
         ),
+        (
+            "time without offset",
+            edit(&|v| v["started_at"] = json!("2026-01-05T07:31:12")),
+            400,
+            "started_at",
+        ),
+        (
+            "temperature as text",
+            edit(&|v| v["ambient_c"] = json!("4.5")),
+            400,
+            "ambient_c",
+        ),
     ]
+}
+
+#[test]
+fn an_operation_with_time_and_temperature_is_accepted() {
+    let s = TestServer::start("timed", false);
+    let mut op = operation("T01-D3", "op-t", 200, 0.8);
+    op.started_at = Some("2026-01-05T08:31:12+01:00".parse().expect("time"));
+    op.ambient_c = Some(-3.5);
+    let b = body(&op);
+    let text = String::from_utf8_lossy(&b);
+    assert!(
+        text.contains(r#""started_at":"2026-01-05T07:31:12Z","ambient_c":-3.5,"#),
+        "{}",
+        &text[..text.len().min(160)]
+    );
+    let a = post_op(&s, &op);
+    assert_eq!(a.status, 201, "{}", a.text);
+    assert_eq!(a.json["verdict"], "healthy");
+    assert_eq!(a.json["operation_id"], "op-t");
 }
 
 #[test]

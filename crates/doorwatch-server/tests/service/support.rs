@@ -73,6 +73,8 @@ pub fn operation(door: &str, id: &str, n: usize, beta: f64) -> Operation {
         door_id: door.into(),
         profile_s: 3.0,
         label: Some(if beta > 1.3 { "roller" } else { "normal" }.into()),
+        started_at: None,
+        ambient_c: None,
         strokes: Strokes {
             open: stroke(n, 1.0, beta, 1),
             close: stroke(n, -1.0, 0.8, 2),

@@ -231,6 +231,8 @@ impl Dataset {
             }
             (l, e) => *l = e.clone(),
         }
+        op.started_at = entry.started_at;
+        op.ambient_c = entry.ambient_c;
         read_stroke_csv(&entry.open, &mut scratch.bytes, &mut op.strokes.open)?;
         read_stroke_csv(&entry.close, &mut scratch.bytes, &mut op.strokes.close)?;
         Ok(())

@@ -19,6 +19,10 @@ struct OperationWire {
     profile_s: f64,
     #[serde(default)]
     label: Option<String>,
+    #[serde(default)]
+    started_at: Option<jiff::Timestamp>,
+    #[serde(default)]
+    ambient_c: Option<f64>,
     strokes: StrokesWire,
 }
 
@@ -59,7 +63,9 @@ impl From<StrokeWire> for Stroke {
 /// ```
 ///
 /// Strict: unknown fields are rejected at every level; `label` may be omitted, `null` or
-/// a string (an empty string means unknown, like `null`); numbers must be JSON numbers;
+/// a string (an empty string means unknown, like `null`); `started_at` (an RFC 3339
+/// string with `Z` or an offset, see [`super::parse_time`]) and `ambient_c` (°C) may be
+/// omitted or `null` (unknown); numbers must be JSON numbers;
 /// then [`Operation::validate`] (equal lengths, at least [`Operation::MIN_SAMPLES`]
 /// samples, strictly increasing time, positive `profile_s`). Never panics: every
 /// problem is a [`DatasetError::Json`] naming the JSON path of the bad value (e.g.
@@ -125,6 +131,8 @@ fn parse_at(
         door_id: w.door_id,
         profile_s: w.profile_s,
         label: w.label.filter(|l| !l.is_empty()),
+        started_at: w.started_at,
+        ambient_c: w.ambient_c,
         strokes: Strokes {
             open: w.strokes.open.into(),
             close: w.strokes.close.into(),

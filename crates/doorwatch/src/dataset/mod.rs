@@ -38,6 +38,7 @@
 
 mod archive;
 mod decimal;
+mod events;
 mod folder;
 mod jsonl;
 mod manifest;
@@ -51,6 +52,7 @@ mod types;
 mod writer;
 
 pub use archive::*;
+pub use events::*;
 pub use folder::*;
 pub use jsonl::*;
 pub use manifest::*;

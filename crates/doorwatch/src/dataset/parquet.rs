@@ -11,10 +11,15 @@
 //! | `profile_s` | `Float64` | the EDCU open/close time setting, s |
 //! | `label` | `Utf8` | nullable (`null` or empty: unknown) |
 //! | `time_s`, `current_a`, `voltage_v`, `angle_rad` | `List<Float64>` | the samples, not null, no null items |
+//! | `started_at` | `Timestamp(Nanosecond, "UTC")` | optional column, nullable: the operation's start |
+//! | `ambient_c` | `Float64` | optional column, nullable: ambient temperature, °C |
 //!
 //! The two strokes of an operation are **adjacent rows of the same row group** (either
-//! order; the writer puts the opening stroke first) and agree on `door_id`, `profile_s`
-//! and `label`. `LargeUtf8` and `LargeList` are accepted as well; other columns are
+//! order; the writer puts the opening stroke first) and agree on `door_id`, `profile_s`,
+//! `label`, `started_at` and `ambient_c`. The writer always writes the two optional
+//! columns (null when unknown); the reader takes files without them (written before
+//! they existed) and a `started_at` of any timestamp unit (a timestamp without a time
+//! zone is read as UTC). `LargeUtf8` and `LargeList` are accepted as well; other columns are
 //! ignored (and listed by [`ParquetSource::ignored_columns`]). The file's key-value
 //! metadata `doorwatch:dataset.toml` holds the dataset's `dataset.toml` (e.g. the torque
 //! constant), `doorwatch:format` is `doorwatch-strokes` and `doorwatch:format_version`
@@ -27,12 +32,16 @@
 use super::folder::{OnError, ReadOptions, Skipped};
 use super::{DatasetError, DatasetInfo, Direction, Operation, Stroke, io_err, parse_info_toml};
 use arrow_array::cast::AsArray;
-use arrow_array::types::Float64Type;
+use arrow_array::types::{
+    Float64Type, TimestampMicrosecondType, TimestampMillisecondType, TimestampNanosecondType,
+    TimestampSecondType,
+};
 use arrow_array::{
     Array, ArrayRef, Float64Array, GenericListArray, OffsetSizeTrait, RecordBatch,
-    builder::{Float64Builder, ListBuilder, StringBuilder},
+    builder::{Float64Builder, ListBuilder, StringBuilder, TimestampNanosecondBuilder},
 };
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
+use arrow_schema::{DataType, Field, Schema, SchemaRef, TimeUnit};
+use jiff::Timestamp;
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::ProjectionMask;
 use parquet::arrow::arrow_reader::{ArrowReaderMetadata, ParquetRecordBatchReaderBuilder};
@@ -63,6 +72,9 @@ pub const PARQUET_COLUMNS: [&str; 9] = [
     "voltage_v",
     "angle_rad",
 ];
+
+/// The optional columns of the layout (nullable), written after [`PARQUET_COLUMNS`].
+pub const PARQUET_OPTIONAL_COLUMNS: [&str; 2] = ["started_at", "ambient_c"];
 
 /// Rows decoded at a time by the reader (one operation is two rows).
 const READ_BATCH_ROWS: usize = 8;
@@ -95,6 +107,12 @@ pub fn parquet_schema() -> SchemaRef {
         Field::new("current_a", list(), false),
         Field::new("voltage_v", list(), false),
         Field::new("angle_rad", list(), false),
+        Field::new(
+            "started_at",
+            DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())),
+            true,
+        ),
+        Field::new("ambient_c", DataType::Float64, true),
     ]))
 }
 
@@ -156,10 +174,31 @@ impl ParquetSource {
                 ));
             }
         }
+        for name in PARQUET_OPTIONAL_COLUMNS {
+            let Some((_, f)) = schema.column_with_name(name) else {
+                continue;
+            };
+            let ok = match name {
+                "started_at" => matches!(f.data_type(), DataType::Timestamp(_, _)),
+                _ => f.data_type() == &DataType::Float64,
+            };
+            if !ok {
+                let want = if name == "started_at" {
+                    "a Timestamp"
+                } else {
+                    "Float64"
+                };
+                return Err(invalid(
+                    &path,
+                    format!("column `{name}` is {}, expected {want}", f.data_type()),
+                ));
+            }
+        }
+        let known = |n: &str| PARQUET_COLUMNS.contains(&n) || PARQUET_OPTIONAL_COLUMNS.contains(&n);
         let ignored = schema
             .fields()
             .iter()
-            .filter(|f| !PARQUET_COLUMNS.contains(&f.name().as_str()))
+            .filter(|f| !known(f.name()))
             .map(|f| f.name().clone())
             .collect();
         // Leaf columns of the projection: a top-level field maps to the leaves whose
@@ -168,7 +207,7 @@ impl ParquetSource {
         let mut leaves = Vec::new();
         for (i, c) in descr.columns().iter().enumerate() {
             let top = c.path().parts().first().map(String::as_str).unwrap_or("");
-            if PARQUET_COLUMNS.contains(&top) {
+            if known(top) {
                 leaves.push(i);
             }
         }
@@ -329,6 +368,8 @@ struct Pending {
     door_id: String,
     profile_s: f64,
     label: Option<String>,
+    started_at: Option<Timestamp>,
+    ambient_c: Option<f64>,
     direction: Direction,
     stroke: Stroke,
 }
@@ -352,6 +393,47 @@ struct Cols<'a> {
     profile: &'a Float64Array,
     label: StrCol<'a>,
     lists: [ListCol<'a>; 4],
+    started_at: Option<TimeCol<'a>>,
+    ambient_c: Option<&'a Float64Array>,
+}
+
+/// A `started_at` column of any timestamp unit.
+enum TimeCol<'a> {
+    S(&'a arrow_array::PrimitiveArray<TimestampSecondType>),
+    Ms(&'a arrow_array::PrimitiveArray<TimestampMillisecondType>),
+    Us(&'a arrow_array::PrimitiveArray<TimestampMicrosecondType>),
+    Ns(&'a arrow_array::PrimitiveArray<TimestampNanosecondType>),
+}
+
+impl TimeCol<'_> {
+    fn of(a: &ArrayRef) -> Option<TimeCol<'_>> {
+        a.as_primitive_opt::<TimestampNanosecondType>()
+            .map(TimeCol::Ns)
+            .or_else(|| {
+                a.as_primitive_opt::<TimestampMicrosecondType>()
+                    .map(TimeCol::Us)
+            })
+            .or_else(|| {
+                a.as_primitive_opt::<TimestampMillisecondType>()
+                    .map(TimeCol::Ms)
+            })
+            .or_else(|| a.as_primitive_opt::<TimestampSecondType>().map(TimeCol::S))
+    }
+
+    /// The instant of row `i`, `Ok(None)` when null, `Err` when out of jiff's range.
+    fn get(&self, i: usize) -> Result<Option<Timestamp>, String> {
+        let (null, t) = match self {
+            TimeCol::S(a) => (a.is_null(i), Timestamp::from_second(a.value(i))),
+            TimeCol::Ms(a) => (a.is_null(i), Timestamp::from_millisecond(a.value(i))),
+            TimeCol::Us(a) => (a.is_null(i), Timestamp::from_microsecond(a.value(i))),
+            TimeCol::Ns(a) => (a.is_null(i), Timestamp::from_nanosecond(a.value(i).into())),
+        };
+        if null {
+            return Ok(None);
+        }
+        t.map(Some)
+            .map_err(|e| format!("`started_at` is out of range: {e}"))
+    }
 }
 
 enum StrCol<'a> {
@@ -454,6 +536,17 @@ impl Pairing<'_> {
                 l("voltage_v")?,
                 l("angle_rad")?,
             ],
+            started_at: match batch.column_by_name("started_at") {
+                Some(a) => Some(TimeCol::of(a).ok_or_else(|| bad("started_at"))?),
+                None => None,
+            },
+            ambient_c: match batch.column_by_name("ambient_c") {
+                Some(a) => Some(
+                    a.as_primitive_opt::<Float64Type>()
+                        .ok_or_else(|| bad("ambient_c"))?,
+                ),
+                None => None,
+            },
         })
     }
 
@@ -509,6 +602,13 @@ impl Pairing<'_> {
                     return Err("`profile_s` is null".into());
                 }
                 let label = c.label.get(i).filter(|s| !s.is_empty()).map(str::to_string);
+                let started_at = match &c.started_at {
+                    Some(t) => t.get(i)?,
+                    None => None,
+                };
+                let ambient_c = c
+                    .ambient_c
+                    .and_then(|a| (!a.is_null(i)).then(|| a.value(i)));
                 let mut stroke = Stroke::default();
                 for (k, (col, out)) in c
                     .lists
@@ -532,6 +632,8 @@ impl Pairing<'_> {
                     door_id: door_id.to_string(),
                     profile_s: c.profile.value(i),
                     label,
+                    started_at,
+                    ambient_c,
                     direction,
                     stroke,
                 })
@@ -612,6 +714,10 @@ impl Pairing<'_> {
             ))
         } else if a.label != b.label {
             Some("`label` differs between the two strokes".to_string())
+        } else if a.started_at != b.started_at {
+            Some("`started_at` differs between the two strokes".to_string())
+        } else if a.ambient_c.map(f64::to_bits) != b.ambient_c.map(f64::to_bits) {
+            Some("`ambient_c` differs between the two strokes".to_string())
         } else {
             None
         };
@@ -631,6 +737,8 @@ impl Pairing<'_> {
         op.door_id = open.door_id;
         op.profile_s = open.profile_s;
         op.label = open.label;
+        op.started_at = open.started_at;
+        op.ambient_c = open.ambient_c;
         op.strokes.open = open.stroke;
         op.strokes.close = close.stroke;
         if let Err(m) = op.validate() {
@@ -735,6 +843,17 @@ impl ParquetWriter {
             context: context(),
             message: m,
         })?;
+        if let Some(t) = op.started_at
+            && i64::try_from(t.as_nanosecond()).is_err()
+        {
+            return Err(DatasetError::Invalid {
+                context: context(),
+                message: format!(
+                    "`started_at` {t} is outside the years 1677–2262 that a Parquet \
+                     nanosecond timestamp holds"
+                ),
+            });
+        }
         if !self.ids.insert(op.operation_id.clone()) {
             return Err(DatasetError::Invalid {
                 context: context(),
@@ -758,6 +877,8 @@ impl ParquetWriter {
         let mut dir = StringBuilder::with_capacity(rows, rows * 5);
         let mut profile = Float64Builder::with_capacity(rows);
         let mut label = StringBuilder::with_capacity(rows, rows * 6);
+        let mut started = TimestampNanosecondBuilder::with_capacity(rows).with_timezone("UTC");
+        let mut ambient = Float64Builder::with_capacity(rows);
         let item = Arc::new(Field::new("item", DataType::Float64, false));
         let samples: usize = self
             .buf
@@ -777,6 +898,12 @@ impl ParquetWriter {
                 dir.append_value(d.as_str());
                 profile.append_value(op.profile_s);
                 label.append_option(op.label.as_deref());
+                // In range: checked by `write`.
+                started.append_option(
+                    op.started_at
+                        .and_then(|t| i64::try_from(t.as_nanosecond()).ok()),
+                );
+                ambient.append_option(op.ambient_c);
                 let s = op.strokes.get(d);
                 for (b, col) in
                     lists
@@ -796,6 +923,8 @@ impl ParquetWriter {
             Arc::new(label.finish()),
         ];
         columns.extend(lists.iter_mut().map(|b| Arc::new(b.finish()) as ArrayRef));
+        columns.push(Arc::new(started.finish()));
+        columns.push(Arc::new(ambient.finish()));
         let batch =
             RecordBatch::try_new(parquet_schema(), columns).map_err(arrow_err(&self.path))?;
         self.w.write(&batch).map_err(pq_err(&self.path))?;

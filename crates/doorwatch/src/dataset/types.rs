@@ -157,7 +157,10 @@ impl Strokes {
 ///
 /// Its serde form is the JSON Lines / HTTP form of the interchange format:
 /// `{"operation_id": "17", "door_id": "T01-D3", "profile_s": 3.0, "label": null,
-///   "strokes": {"open": {...}, "close": {...}}}`.
+///   "started_at": "2026-01-05T07:31:12Z", "ambient_c": 4.5,
+///   "strokes": {"open": {...}, "close": {...}}}`;
+/// `started_at` and `ambient_c` are left out when unknown, so an operation without them
+/// serialises exactly as in format version 1.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Operation {
     /// Identifier, unique per door (and in a dataset).
@@ -169,8 +172,35 @@ pub struct Operation {
     /// `normal`, `roller`, `nut`, another fault name, or `None` when unknown.
     #[serde(default)]
     pub label: Option<String>,
+    /// When the operation started (the start of its opening stroke), an instant; `None`
+    /// when unknown. Read from RFC 3339 with `Z` or any offset, written as RFC 3339 in
+    /// UTC with `Z` ([`format_time`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub started_at: Option<jiff::Timestamp>,
+    /// Ambient temperature at the door, °C; `None` when unknown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ambient_c: Option<f64>,
     /// The two strokes.
     pub strokes: Strokes,
+}
+
+/// An example of a time in the form the readers expect (for error messages).
+pub const TIME_EXAMPLE: &str = "2026-01-05T07:31:12Z";
+
+/// Parses an RFC 3339 time with `Z` or a numeric offset (`2026-01-05T07:31:12Z`,
+/// `2026-01-05T08:31:12.25+01:00`) into the instant it names. The error says what was
+/// expected.
+pub fn parse_time(s: &str) -> Result<jiff::Timestamp, String> {
+    s.parse::<jiff::Timestamp>().map_err(|e| {
+        format!("expected an RFC 3339 time with `Z` or an offset, such as {TIME_EXAMPLE} ({e})")
+    })
+}
+
+/// Writes an instant as RFC 3339 in UTC with `Z`, with as many fraction digits as
+/// needed (none for whole seconds, at most 9): `2026-01-05T07:31:12Z`,
+/// `2026-01-05T07:31:12.25Z`. [`parse_time`] gives back the same instant.
+pub fn format_time(t: jiff::Timestamp) -> String {
+    t.to_string()
 }
 
 impl Operation {
@@ -190,6 +220,11 @@ impl Operation {
                 "`profile_s` is {}, expected a positive number",
                 self.profile_s
             ));
+        }
+        if let Some(t) = self.ambient_c
+            && !t.is_finite()
+        {
+            return Err(format!("`ambient_c` is {t}, expected a finite number (°C)"));
         }
         for d in Direction::BOTH {
             self.strokes

@@ -1,7 +1,9 @@
-use super::{Answer, DatasetError, DatasetInfo, Direction, Operation, Stroke, Truth, io_err};
+use super::{
+    Answer, DatasetError, DatasetInfo, Direction, Operation, Stroke, Truth, format_time, io_err,
+};
 use std::collections::HashSet;
 use std::fs::{self, File};
-use std::io::{BufWriter, Write};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// The exact header of `manifest.csv`.
@@ -39,7 +41,7 @@ pub fn write_stroke_csv<W: Write>(mut w: W, s: &Stroke) -> std::io::Result<()> {
 
 /// A manifest field must not hold a separator, a quote or a line break, nor start or end
 /// with white space (the reader rejects all of these).
-fn check_field(name: &str, value: &str) -> Result<(), String> {
+pub(crate) fn check_field(name: &str, value: &str) -> Result<(), String> {
     if value.contains([',', '"', '\n', '\r']) {
         return Err(format!(
             "`{name}` `{value}` holds a comma, quote or line break"
@@ -67,18 +69,36 @@ fn file_stem(operation_id: &str) -> String {
         .collect()
 }
 
-/// Writes a dataset folder operation by operation (bounded memory).
+/// One manifest row: the six required fields (joined by commas) and the optional values.
+struct ManifestRow {
+    required: String,
+    started_at: Option<jiff::Timestamp>,
+    ambient_c: Option<f64>,
+}
+
+/// Writes a dataset folder operation by operation (bounded memory: the strokes are
+/// written as they come; only the manifest rows, a few dozen bytes each, are kept).
 ///
 /// Stroke files go to `strokes/<stem>_<direction>.csv`, where the stem is the operation
 /// id with every character other than ASCII letters, digits, `-`, `_` and `.` replaced by
 /// `_`; if two ids give the same stem (also ignoring case, for case-insensitive file
 /// systems), the later one gets `~2`, `~3`, … appended. `truth.csv` and
 /// `answers.csv` are written only if some operation comes with truth or an answer.
-/// Call [`DatasetWriter::finish`] to flush; a writer dropped without it may leave
-/// buffered rows unwritten.
+/// The manifest's optional columns `started_at` and `ambient_c` are written only if some
+/// operation has that value (empty for the others), after the six required columns: as
+/// long as no operation has one, the manifest rows are written as they come (a dataset
+/// without them is byte for byte a format-version-1 dataset); once one has, the manifest
+/// is written again in full by [`DatasetWriter::finish`]. Call
+/// [`DatasetWriter::finish`] to flush; a writer dropped without it may leave buffered
+/// rows unwritten.
 pub struct DatasetWriter {
     dir: PathBuf,
     manifest: BufWriter<File>,
+    /// Every manifest row so far, for the rewrite with optional columns.
+    rows: Vec<ManifestRow>,
+    /// Some operation has `started_at` / `ambient_c`.
+    has_started_at: bool,
+    has_ambient_c: bool,
     truth: Option<BufWriter<File>>,
     answers: Option<BufWriter<File>>,
     operations: usize,
@@ -105,6 +125,9 @@ impl DatasetWriter {
         Ok(Self {
             dir,
             manifest,
+            rows: Vec::new(),
+            has_started_at: false,
+            has_ambient_c: false,
             truth: None,
             answers: None,
             operations: 0,
@@ -217,8 +240,7 @@ impl DatasetWriter {
                 BufWriter::with_capacity(1 << 16, File::create(&path).map_err(io_err(&path))?);
             write_stroke_csv(&mut w, op.strokes.get(d)).map_err(io_err(&path))?;
             w.flush().map_err(io_err(&path))?;
-            writeln!(
-                self.manifest,
+            let required = format!(
                 "{},{},{},{},{},{}",
                 op.operation_id,
                 op.door_id,
@@ -226,8 +248,17 @@ impl DatasetWriter {
                 ryu::Buffer::new().format(op.profile_s),
                 label,
                 rel
-            )
-            .map_err(io_err(&mpath))?;
+            );
+            self.has_started_at |= op.started_at.is_some();
+            self.has_ambient_c |= op.ambient_c.is_some();
+            if !(self.has_started_at || self.has_ambient_c) {
+                writeln!(self.manifest, "{required}").map_err(io_err(&mpath))?;
+            }
+            self.rows.push(ManifestRow {
+                required,
+                started_at: op.started_at,
+                ambient_c: op.ambient_c,
+            });
         }
         if let Some(rows) = truth {
             let path = self.dir.join("truth.csv");
@@ -273,12 +304,49 @@ impl DatasetWriter {
     /// Flushes every file.
     pub fn finish(mut self) -> Result<(), DatasetError> {
         let m = self.dir.join("manifest.csv");
+        if self.has_started_at || self.has_ambient_c {
+            self.rewrite_manifest().map_err(io_err(&m))?;
+        }
         self.manifest.flush().map_err(io_err(&m))?;
         if let Some(w) = self.truth.as_mut() {
             w.flush().map_err(io_err(&self.dir.join("truth.csv")))?;
         }
         if let Some(w) = self.answers.as_mut() {
             w.flush().map_err(io_err(&self.dir.join("answers.csv")))?;
+        }
+        Ok(())
+    }
+
+    /// Writes the whole manifest again, with the optional columns some operation has.
+    fn rewrite_manifest(&mut self) -> std::io::Result<()> {
+        self.manifest.flush()?;
+        let f = self.manifest.get_mut();
+        f.set_len(0)?;
+        f.seek(SeekFrom::Start(0))?;
+        let mut header = MANIFEST_HEADER.to_string();
+        if self.has_started_at {
+            header.push_str(",started_at");
+        }
+        if self.has_ambient_c {
+            header.push_str(",ambient_c");
+        }
+        writeln!(self.manifest, "{header}")?;
+        let mut b = ryu::Buffer::new();
+        for r in &self.rows {
+            let mut line = r.required.clone();
+            if self.has_started_at {
+                line.push(',');
+                if let Some(t) = r.started_at {
+                    line.push_str(&format_time(t));
+                }
+            }
+            if self.has_ambient_c {
+                line.push(',');
+                if let Some(v) = r.ambient_c {
+                    line.push_str(b.format(v));
+                }
+            }
+            writeln!(self.manifest, "{line}")?;
         }
         Ok(())
     }

@@ -340,6 +340,8 @@ impl Simulator {
             door_id: spec.door_id.clone(),
             profile_s: spec.profile_s,
             label: Some(label.clone()),
+            started_at: None,
+            ambient_c: None,
             strokes,
         };
         let answer = Answer {
