@@ -1362,7 +1362,7 @@ fn parquet_without_the_feature_says_how_to_get_it() {
 }
 
 #[cfg(feature = "parquet")]
-mod parquet_archive {
+pub(crate) mod parquet_archive {
     use super::*;
     use arrow_array::{ArrayRef, Float64Array, Int64Array, RecordBatch, StringArray};
     use arrow_schema::{DataType, Field, Schema};
@@ -1435,8 +1435,8 @@ mod parquet_archive {
     }
 
     /// A file written with plain Arrow (as another tool would), one column changed by
-    /// `edit`.
-    fn foreign(
+    /// `edit` (also used by tests/timed.rs).
+    pub(crate) fn foreign(
         path: &Path,
         rows: &[(&str, &str, f64)],
         edit: impl Fn(&mut Vec<Field>, &mut Vec<ArrayRef>),

@@ -206,10 +206,8 @@ fn json_accepts_offsets_and_nulls_and_names_a_bad_field() {
 #[cfg(feature = "parquet")]
 mod parquet_archive {
     use super::*;
-    use arrow_array::{
-        ArrayRef, Float64Array, RecordBatch, StringArray, TimestampMicrosecondArray,
-    };
-    use arrow_schema::{DataType, Field, Schema, TimeUnit};
+    use arrow_array::{Float64Array, TimestampMicrosecondArray};
+    use arrow_schema::{DataType, Field, TimeUnit};
     use std::sync::Arc;
 
     #[test]
@@ -241,60 +239,34 @@ mod parquet_archive {
     #[test]
     fn foreign_time_units_are_read_and_disagreeing_rows_refused() {
         let t = Tmp::new("pq-foreign");
-        let s = stroke(1.0);
-        let list = |v: &Vec<f64>| -> ArrayRef {
-            let mut b =
-                arrow_array::builder::ListBuilder::new(arrow_array::builder::Float64Builder::new());
-            for _ in 0..4 {
-                b.values().append_slice(v);
-                b.append(true);
-            }
-            Arc::new(b.finish())
-        };
-        let mut fields = vec![
-            Field::new("operation_id", DataType::Utf8, false),
-            Field::new("door_id", DataType::Utf8, false),
-            Field::new("direction", DataType::Utf8, false),
-            Field::new("profile_s", DataType::Float64, false),
-            Field::new("label", DataType::Utf8, true),
-        ];
-        let item = || DataType::List(Arc::new(Field::new("item", DataType::Float64, true)));
-        for c in ["time_s", "current_a", "voltage_v", "angle_rad"] {
-            fields.push(Field::new(c, item(), false));
-        }
-        fields.push(Field::new(
-            "started_at",
-            DataType::Timestamp(TimeUnit::Microsecond, None),
-            true,
-        ));
-        fields.push(Field::new("ambient_c", DataType::Float64, true));
+        let p = t.join("f.parquet");
         let t0 = ts("2026-01-05T07:31:12Z").as_microsecond();
-        let cols: Vec<ArrayRef> = vec![
-            Arc::new(StringArray::from(vec!["1", "1", "2", "2"])),
-            Arc::new(StringArray::from(vec!["D1"; 4])),
-            Arc::new(StringArray::from(vec!["open", "close", "open", "close"])),
-            Arc::new(Float64Array::from(vec![3.0; 4])),
-            Arc::new(StringArray::from(vec![None::<&str>; 4])),
-            list(&s.time_s),
-            list(&s.current_a),
-            list(&s.voltage_v),
-            list(&s.angle_rad),
-            Arc::new(TimestampMicrosecondArray::from(vec![
+        let rows = [
+            ("1", "open", 3.0),
+            ("1", "close", 3.0),
+            ("2", "open", 3.0),
+            ("2", "close", 3.0),
+        ];
+        crate::dataset::parquet_archive::foreign(&p, &rows, |f, c| {
+            f.push(Field::new(
+                "started_at",
+                DataType::Timestamp(TimeUnit::Microsecond, None),
+                true,
+            ));
+            c.push(Arc::new(TimestampMicrosecondArray::from(vec![
                 Some(t0),
                 Some(t0),
                 Some(t0),
                 Some(t0 + 1),
-            ])),
-            Arc::new(Float64Array::from(vec![Some(1.5), Some(1.5), None, None])),
-        ];
-        let schema = Arc::new(Schema::new(fields));
-        let batch = RecordBatch::try_new(schema.clone(), cols).unwrap_or_else(|e| panic!("{e}"));
-        let p = t.join("f.parquet");
-        let f = std::fs::File::create(&p).unwrap_or_else(|e| panic!("{e}"));
-        let mut w =
-            parquet::arrow::ArrowWriter::try_new(f, schema, None).unwrap_or_else(|e| panic!("{e}"));
-        w.write(&batch).unwrap_or_else(|e| panic!("{e}"));
-        w.close().unwrap_or_else(|e| panic!("{e}"));
+            ])));
+            f.push(Field::new("ambient_c", DataType::Float64, true));
+            c.push(Arc::new(Float64Array::from(vec![
+                Some(1.5),
+                Some(1.5),
+                None,
+                None,
+            ])));
+        });
         let src = Source::open(&p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         let got = src
             .read_all(&ReadOptions::skip())

@@ -72,7 +72,7 @@ fn dataset(dir: &Path, n: usize) -> Vec<Operation> {
     ops
 }
 
-fn read(path: &Path) -> Vec<Operation> {
+pub(super) fn read(path: &Path) -> Vec<Operation> {
     Source::open(path, &ReadOptions::default())
         .and_then(|s| s.read_all(&ReadOptions::default()))
         .unwrap_or_else(|e| panic!("{e}"))

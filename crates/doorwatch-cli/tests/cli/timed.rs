@@ -1,8 +1,9 @@
 //! CLI tests: format version 2 — `started_at` and `ambient_c` in manifests, JSON Lines,
 //! `inspect` and `convert`.
 
+use super::dataset::read;
 use crate::util::{TempDir, doorwatch};
-use doorwatch::dataset::{DatasetWriter, Operation, ReadOptions, Source, Stroke, Strokes};
+use doorwatch::dataset::{DatasetWriter, Operation, Stroke, Strokes};
 use std::path::Path;
 
 fn stroke(n: usize, sign: f64) -> Stroke {
@@ -46,13 +47,6 @@ fn dataset(dir: &Path) -> Vec<Operation> {
     }
     w.finish().unwrap_or_else(|e| panic!("{e}"));
     ops
-}
-
-fn read(path: &Path) -> Vec<Operation> {
-    Source::open(path, &ReadOptions::default())
-        .and_then(|s| s.read_all(&ReadOptions::default()))
-        .unwrap_or_else(|e| panic!("{e}"))
-        .operations
 }
 
 fn s(p: &Path) -> &str {

@@ -107,19 +107,11 @@ pub fn parse_events_csv(bytes: &[u8], path: &Path) -> Result<Vec<Event>, Dataset
         && !line.is_empty()
         && !line.contains('\r')
     {
-        check_header(line, header, path).map_err(|e| match e {
-            DatasetError::Parse {
-                path,
-                line,
-                column,
-                message,
-            } => DatasetError::Parse {
-                path,
-                line,
-                column,
-                message: format!("{message} (or `{EVENTS_HEADER_NOTE}`)"),
-            },
-            other => other,
+        check_header(line, header, path).map_err(|mut e| {
+            if let DatasetError::Parse { message, .. } = &mut e {
+                message.push_str(&format!(" (or `{EVENTS_HEADER_NOTE}`)"));
+            }
+            e
         })?;
     }
     let mut out = Vec::new();
