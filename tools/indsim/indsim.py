@@ -680,7 +680,7 @@ MANIFEST_HEADER = "operation_id,door_id,direction,profile_s,label,file"
 STROKE_HEADER = "time_s,current_a,voltage_v,angle_rad"
 TRUTH_HEADER = "operation_id,direction,J,alpha,beta,Ke"
 ANSWERS_HEADER = "operation_id,label,severity"
-OUTPUT_FILES = ("manifest.csv", "truth.csv", "answers.csv", "dataset.toml", "indsim.json")
+OUTPUT_FILES = ("manifest.csv", "truth.csv", "answers.csv", "dataset.toml", "indsim.json", "events.csv", "physics.json")
 
 
 def _options_without_out(argv: list) -> list:
@@ -770,13 +770,11 @@ class Progress:
             sys.stderr.flush()
 
 
-def generate(cfg: Config, force: bool = False, progress: bool = False, log=print) -> dict:
-    """Simulate and write a dataset; return a summary dict."""
-    t0 = time.perf_counter()
-    prepare_out(cfg.out, force)
-    fleet = make_fleet(cfg.fleet_seed, cfg.doors, cfg.variation)
-    ops = plan(cfg, fleet)
-    specs = stroke_specs(ops, cfg)
+def simulate_and_write(cfg: Config, specs: list[dict], progress: bool) -> tuple[dict, int, int]:
+    """Simulate every stroke of specs in batches and write strokes/NNNNNN-DIR.csv.
+
+    Returns (relative path per spec index, bytes written, samples written).
+    """
     ts = cfg.sample_period_ns * 1e-9
     n_times = int((max(cfg.profiles) + T_DELAY + TIMEOUT_EXTRA + T_POST) / ts) + 3
     times = [repr((m * cfg.sample_period_ns) / 1e9) for m in range(n_times)]
@@ -803,6 +801,18 @@ def generate(cfg: Config, force: bool = False, progress: bool = False, log=print
         done += len(batch)
         bar.show(done, "simulating")
     bar.close()
+    return paths, nbytes, samples
+
+
+def generate(cfg: Config, force: bool = False, progress: bool = False, log=print) -> dict:
+    """Simulate and write a dataset; return a summary dict."""
+    t0 = time.perf_counter()
+    prepare_out(cfg.out, force)
+    fleet = make_fleet(cfg.fleet_seed, cfg.doors, cfg.variation)
+    ops = plan(cfg, fleet)
+    specs = stroke_specs(ops, cfg)
+    ts = cfg.sample_period_ns * 1e-9
+    paths, nbytes, samples = simulate_and_write(cfg, specs, progress)
     # manifest, truth, answers
     man = [MANIFEST_HEADER]
     tru = [TRUTH_HEADER]
@@ -1032,6 +1042,9 @@ alpha_o 1.026 beta_o 1.023), plus position-dependent signatures scaled by s: a w
 roller's flat spot (a friction bump every {ROLLER_CIRC * 1000:.0f} mm of travel), drive-nut
 wear (torque ripple once per spindle revolution = every {GEAR:g} motor revolutions).
 Same seed, same options -> the same bytes. See tools/indsim/README.md.
+
+fleet mode: indsim.py --fleet --help (a fleet's history: door spread, temperature,
+growing faults, maintenance events; manifest with started_at and ambient_c; events.csv)
 """
 
 
@@ -1146,13 +1159,12 @@ def config_from_args(args, argv) -> Config:
     )
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    ap = build_parser()
+def run_cli(ap, argv, make_config, gen, prog: str) -> int:
+    """Parse argv, build the configuration and generate; exit status 2 on bad input."""
     args = ap.parse_args(argv)
     try:
-        cfg = config_from_args(args, argv)
-        generate(
+        cfg = make_config(args, argv)
+        gen(
             cfg,
             force=args.force,
             progress=(not args.quiet) and sys.stderr.isatty(),
@@ -1160,12 +1172,23 @@ def main(argv=None) -> int:
         )
     except UsageError as e:
         ap.print_usage(sys.stderr)
-        print(f"indsim.py: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"indsim.py: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {e}", file=sys.stderr)
         return 1
     return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--fleet" in argv:  # the fleet history mode lives in fleet.py beside this file
+        sys.modules.setdefault("indsim", sys.modules[__name__])
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import fleet
+
+        return fleet.main([a for a in argv if a != "--fleet"])
+    return run_cli(build_parser(), argv, config_from_args, generate, "indsim.py")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,7 @@ except ImportError as e:  # pragma: no cover
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import indsim  # noqa: E402
+from test_fleet import FleetTest, TempDirCase  # noqa: E402,F401  (FleetTest: indsim --fleet)
 
 # The paper's Table 4, typed in again here (independently of indsim.py).
 T4_NORMAL = {"J_c": 0.00643, "alpha_c": 0.0056, "beta_c": 1.272,
@@ -149,15 +150,10 @@ class Dataset:
         return x / true - 1.0
 
 
-class IndsimTest(unittest.TestCase):
-    tmp: tempfile.TemporaryDirectory
-
+class IndsimTest(TempDirCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.TemporaryDirectory(prefix="indsim-test-")
-        root = cls.tmp.name
-        for name in ("a", "a2", "b", "c", "d", "e", "f"):
-            setattr(cls, name, os.path.join(root, name))
+        cls.make_dirs("a", "a2", "b", "c", "d", "e", "f")
         common = ("--seed", "11", "--operations", "4", "--profiles", "2.5,3.0")
         generate_all([
             (cls.a, *common),
@@ -177,10 +173,6 @@ class IndsimTest(unittest.TestCase):
             # another seed
             (cls.f, "--seed", "99", "--operations", "1", "--profiles", "2.5", "--mix", "normal=1"),
         ])
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.tmp.cleanup()
 
     # ---------------------------------------------------------------- format
     def test_headers_exact(self):
