@@ -375,6 +375,7 @@ def generate(cfg: FleetConfig, force: bool = False, progress: bool = False, log=
     with open(os.path.join(cfg.out, "indsim.json"), "w", encoding="ascii", newline="\n") as f:
         json.dump(meta, f, indent=1, sort_keys=True)
         f.write("\n")
+    core.write_physics(cfg.out)
     amb = [float(e["ambient_c"]) for e in extra]
     summary = {
         "operations": len(ops), "strokes": len(specs), "bytes": nbytes, "samples": samples,
@@ -466,6 +467,7 @@ def build_parser() -> argparse.ArgumentParser:
     a("--variation", type=float, default=1.0, metavar="X", help="scale of operation-to-operation variation")
     a("--noise", type=float, default=1.0, metavar="X")
     a("--unmodelled", type=float, default=1.0, metavar="X")
+    core.add_physics_options(ap)
     a("--force", action="store_true")
     a("--quiet", action="store_true")
     return ap
@@ -501,6 +503,7 @@ def config_from_args(args, argv) -> FleetConfig:
             raise core.UsageError(f"--{name}: expected a scale between 0 and 10")
     if args.seed < 0 or args.fleet_seed < 0:
         raise core.UsageError("--seed and --fleet-seed must be >= 0")
+    core.apply_physics_options(args)
     return FleetConfig(
         out=args.out, seed=args.seed, fleet_seed=args.fleet_seed, trains=args.trains,
         doors_per_train=args.doors_per_train, days=args.days, ops_per_day=args.ops_per_day,

@@ -110,6 +110,13 @@ U_BAND = 0.07  # Karnopp stick band, rad/s
 WAVE = ((0.008, 0.23), (0.003, 0.23), (0.004, 0.071))
 ROLLER_BUMP, ROLLER_CIRC, ROLLER_WIDTH = 0.16, math.pi * 0.040, 0.006
 NUT_RIPPLE, NUT_H2 = 0.03, 0.3  # once per spindle revolution, plus 30 % second harmonic
+NUT_HARMONICS = (1.0, 2.0)  # harmonics of the spindle revolution of the two ripple terms
+# Structure switches (physics variants, physics.py): the defaults are the model above.
+CONTROL = "cascade"  # "cascade" (speed PI -> current PI) or "voltage" (speed PI -> voltage)
+ANTIWINDUP = "backcalc"  # "backcalc" (back-calculation) or "clamp" (conditional integration)
+FRICTION = "karnopp"  # "karnopp" (stick band) or "tanh" (smooth sign, no sticking)
+TANH_SPEED = 0.2  # rad/s, speed scale of the tanh friction law
+PHYSICS = None  # the drawn physics variant (dict) when one is applied; see physics.py
 LUBE_NOISE = ((0.012, 0.0071), (0.009, 0.0113), (0.007, 0.0187))
 OBSTRUCTION, OBSTRUCTION_LEN, OBSTRUCTION_EDGE = 0.20, 0.20, 0.010
 
@@ -133,16 +140,23 @@ _J_NOMINAL = 0.5 * (nominal_params()[0] + nominal_params()[3])
 W_CURRENT = 2.0 * math.pi * 400.0
 W_SPEED = 2.0 * math.pi * 12.0
 W_OBS = 2.0 * math.pi * 60.0
-GAINS = {
-    "kx": 20.0,  # position loop, 1/s
-    "kpu": _J_NOMINAL * W_SPEED / KT_NOM,  # speed loop, A s/rad
-    "kiu": _J_NOMINAL * W_SPEED / KT_NOM * W_SPEED / 5.0,  # A/rad
-    "kpi": LA_NOM * W_CURRENT,  # current loop, V/A
-    "kii": RA_NOM * W_CURRENT,  # V/(A s)
-    "kaw": W_CURRENT,  # back-calculation anti-windup, 1/s
-    "k1": 2.0 * 0.8 * W_OBS,  # encoder tracking observer
-    "k2": W_OBS * W_OBS,
-}
+
+
+def controller_gains() -> dict:
+    """Loop gains from the (nominal) motor constants and the loop bandwidths."""
+    return {
+        "kx": 20.0,  # position loop, 1/s
+        "kpu": _J_NOMINAL * W_SPEED / KT_NOM,  # speed loop, A s/rad
+        "kiu": _J_NOMINAL * W_SPEED / KT_NOM * W_SPEED / 5.0,  # A/rad
+        "kpi": LA_NOM * W_CURRENT,  # current loop, V/A
+        "kii": RA_NOM * W_CURRENT,  # V/(A s)
+        "kaw": W_CURRENT,  # back-calculation anti-windup, 1/s
+        "k1": 2.0 * 0.8 * W_OBS,  # encoder tracking observer
+        "k2": W_OBS * W_OBS,
+    }
+
+
+GAINS = controller_gains()
 
 # Sensors (ADC ranges give power-of-two LSBs, so quantized values print exactly)
 I_LSB, V_LSB, ADC_MIN, ADC_MAX = 2.0**-7, 2.0**-6, -2048, 2047  # 12 bit, +-16 A, +-32 V
@@ -410,7 +424,8 @@ def position_tables(strokes: list[dict], cfg: Config, grid: np.ndarray):
     nut = col("nut") * NUT_RIPPLE * um
     if nut.any():
         psi = p * (2 * math.pi / LEAD)
-        fr += nut * (np.sin(psi + col("nut_ph0")) + NUT_H2 * np.sin(2 * psi + col("nut_ph1")))
+        h1, h2 = NUT_HARMONICS
+        fr += nut * (np.sin(h1 * psi + col("nut_ph0")) + NUT_H2 * np.sin(h2 * psi + col("nut_ph1")))
     lube = col("lube") * um
     if lube.any():
         for q, (amp, lam) in enumerate(LUBE_NOISE):
@@ -489,6 +504,7 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
     dt_kiu, dt_kii, dt_kaw = dt * g["kiu"], dt * g["kii"], dt * g["kaw"]
     ff = _J_NOMINAL / KT_NOM
     neg_vbus = -vbus
+    cascade, backcalc, ra_n = CONTROL == "cascade", ANTIWINDUP == "backcalc", RA_NOM
     # states
     i = np.zeros(B)
     u = np.zeros(B)
@@ -545,11 +561,25 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
             eu = UR[k][key] + kx * (XR[k][key] - x_m) - uo
             ir_un = kpu * eu + iu + ff * AR[k][key]
             ir = np.minimum(np.maximum(ir_un, -I_MAX), I_MAX)
-            iu += dt_kiu * eu + dt_kaw * (ir - ir_un)
-            ei = ir - d * i_abs
-            v_un = kpi * ei + ii + ktn * uo
-            v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
-            ii += dt_kii * ei + dt_kaw * (v - v_un)
+            if cascade:
+                if backcalc:
+                    iu += dt_kiu * eu + dt_kaw * (ir - ir_un)
+                else:
+                    iu += dt_kiu * eu * (ir == ir_un)
+                ei = ir - d * i_abs
+                v_un = kpi * ei + ii + ktn * uo
+                v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
+                if backcalc:
+                    ii += dt_kii * ei + dt_kaw * (v - v_un)
+                else:
+                    ii += dt_kii * ei * (v == v_un)
+            else:  # no current loop: the current reference through Ra, plus back-EMF
+                v_un = ra_n * ir + ktn * uo
+                v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
+                if backcalc:
+                    iu += dt_kiu * eu + dt_kaw * (ir - ir_un + (v - v_un) * (1.0 / ra_n))
+                else:
+                    iu += dt_kiu * eu * ((ir == ir_un) & (v == v_un))
             # end of stroke: stopped against the end for STALL_TIME, or timeout
             if t > t_arm:
                 stall = (stall + dt) * (uo < STALL_SPEED)
@@ -602,7 +632,9 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
             t_cons += d * (hard - buf)
         fr = np.maximum(fr, 0.0)
         moving = np.abs(u) > U_BAND
-        if moving.all():
+        if FRICTION == "tanh":
+            fric = fr * np.tanh(u * (1.0 / TANH_SPEED))
+        elif moving.all():
             fric = fr * np.sign(u)
         else:  # Karnopp stick band: friction holds the door up to the breakaway level
             hold = kt * i + t_cons + j * u / dt
@@ -885,6 +917,7 @@ def generate(cfg: Config, force: bool = False, progress: bool = False, log=print
     with open(os.path.join(cfg.out, "indsim.json"), "w", encoding="ascii", newline="\n") as f:
         json.dump(meta, f, indent=1, sort_keys=True)
         f.write("\n")
+    write_physics(cfg.out)
     table = {}
     for op in ops:
         table.setdefault(op.label, {}).setdefault(op.profile, 0)
@@ -1048,6 +1081,37 @@ growing faults, maintenance events; manifest with started_at and ambient_c; even
 """
 
 
+def add_physics_options(ap: argparse.ArgumentParser) -> None:
+    grp = ap.add_mutually_exclusive_group()
+    grp.add_argument("--variant", type=int, metavar="SEED",
+                     help="draw a physics variant (motor, controller, profile, encoder, noise, "
+                     "friction, fault shapes; see physics.py) and write it to physics.json")
+    grp.add_argument("--physics", metavar="FILE",
+                     help="use the physics variant in FILE (a physics.json)")
+
+
+def apply_physics_options(args) -> None:
+    """Apply --variant or --physics to this module's design constants (before simulating)."""
+    if args.variant is None and args.physics is None:
+        return
+    sys.modules.setdefault("indsim", sys.modules[__name__])
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import physics
+
+    if args.variant is not None and args.variant < 0:
+        raise UsageError(f"--variant {args.variant}: expected a seed >= 0")
+    core = sys.modules[__name__]
+    physics.apply(core, physics.draw(args.variant) if args.variant is not None else physics.load(args.physics, core))
+
+
+def write_physics(out: str) -> None:
+    """physics.json: the applied physics variant, when there is one."""
+    if PHYSICS is not None:
+        with open(os.path.join(out, "physics.json"), "w", encoding="ascii", newline="\n") as f:
+            json.dump(PHYSICS, f, indent=1, sort_keys=True)
+            f.write("\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="indsim.py",
@@ -1099,6 +1163,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "signatures (end stops stay; default: %(default)s)")
     ap.add_argument("--ideal-sensors", action="store_true",
                     help="no noise, no ADC or encoder quantization (for checking the model)")
+    add_physics_options(ap)
     ap.add_argument("--force", action="store_true",
                     help="replace an earlier indsim dataset in --out")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -1139,6 +1204,7 @@ def config_from_args(args, argv) -> Config:
             raise UsageError(f"--{name} {val}: expected a scale between 0 and 10")
     if args.seed < 0 or args.fleet_seed < 0:
         raise UsageError("--seed and --fleet-seed must be >= 0")
+    apply_physics_options(args)
     return Config(
         out=args.out,
         seed=args.seed,

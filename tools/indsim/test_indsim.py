@@ -37,6 +37,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import indsim  # noqa: E402
 from test_fleet import FleetTest, TempDirCase  # noqa: E402,F401  (FleetTest: indsim --fleet)
+from test_physics import PhysicsTest  # noqa: E402,F401  (physics variants)
 
 # The paper's Table 4, typed in again here (independently of indsim.py).
 T4_NORMAL = {"J_c": 0.00643, "alpha_c": 0.0056, "beta_c": 1.272,
