@@ -229,6 +229,24 @@ def severity_of(fd: FleetDoor, k: int) -> float:
     return min(1.0, (k - fd.onset + 1) / fd.growth)
 
 
+def adjustments(events: list, rng) -> list[tuple[int, tuple]]:
+    """(first operation index, cumulative J/alpha/beta factors) after each maintenance or
+    replacement; inspections change nothing."""
+    cur = (1.0,) * 6
+    out = [(0, cur)]
+    for at, kind, _ in events:
+        if kind in ("maintenance", "replacement"):
+            fj, fa, fb = (math.exp(ADJUST_SD[p] * float(rng.standard_normal())) for p in ("J", "alpha", "beta"))
+            cur = tuple(c * f for c, f in zip(cur, (fj, fa, fb, fj, fa, fb)))
+            out.append((at, cur))
+    return out
+
+
+def adjustment_at(adjust: list[tuple[int, tuple]], k: int) -> tuple:
+    """The factors in force at the door's operation k."""
+    return [f for at, f in adjust if at <= k][-1]
+
+
 def rfc3339(t: dt.datetime) -> str:
     return t.strftime("%Y-%m-%dT%H:%M:%SZ")
 
@@ -257,15 +275,8 @@ def plan_fleet(cfg: FleetConfig, doors: list[FleetDoor]):
     op_sd = {k: v * cfg.variation for k, v in core.OP_SD.items()}
     ops = []
     extra = []
-    adjust = [[(1.0,) * 6] for _ in doors]  # cumulative re-adjustment after each event
     rng_a = np.random.default_rng(np.random.SeedSequence([cfg.fleet_seed, 0xAD7]))
-    for j, fd in enumerate(doors):
-        cur = (1.0,) * 6
-        for at, kind, _ in fd.events:
-            if kind in ("maintenance", "replacement"):
-                fj, fa, fb = (math.exp(ADJUST_SD[p] * float(rng_a.standard_normal())) for p in ("J", "alpha", "beta"))
-                cur = tuple(c * f for c, f in zip(cur, (fj, fa, fb, fj, fa, fb)))
-            adjust[j].append(cur)
+    adjust = [adjustments(fd.events, rng_a) for fd in doors]
     sensor = np.random.default_rng(np.random.SeedSequence([cfg.fleet_seed, 0x5E5]))
     noise_amb = sensor.standard_normal(len(rows)) * AMBIENT_SENSOR_SD
     for gk, (sec, j, k) in enumerate(rows):
@@ -273,8 +284,7 @@ def plan_fleet(cfg: FleetConfig, doors: list[FleetDoor]):
         mins = sec / 60.0
         t_amb = float(np.interp(mins, minutes, amb))
         t_mech = float(np.interp(mins, minutes, mech))
-        n_events = sum(1 for e in fd.events if e[0] <= k and e[1] in ("maintenance", "replacement"))
-        adj = adjust[j][n_events]
+        adj = adjustment_at(adjust[j], k)
         sev = severity_of(fd, k)
         label = fd.fault if sev > 0 else "normal"
         op = core.Operation(gk + 1, fd.door, fd.profile, label, sev, index=gk)

@@ -49,6 +49,9 @@ RATIOS = {
     # a leaf rubbing on an obstruction part of the way: no parameter change at all, only
     # a position-dependent friction band (an unmodelled effect)
     "obstruction": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    # a worn motor: bearing wear (viscous friction up) and brush wear (Coulomb friction
+    # up), with a commutation torque ripple once per motor revolution; Kt unchanged
+    "motor_wear": (1.0, 1.25, 1.08, 1.0, 1.25, 1.08),
 }
 CLASSES = ("normal",) + tuple(RATIOS)
 
@@ -119,6 +122,7 @@ TANH_SPEED = 0.2  # rad/s, speed scale of the tanh friction law
 PHYSICS = None  # the drawn physics variant (dict) when one is applied; see physics.py
 LUBE_NOISE = ((0.012, 0.0071), (0.009, 0.0113), (0.007, 0.0187))
 OBSTRUCTION, OBSTRUCTION_LEN, OBSTRUCTION_EDGE = 0.20, 0.20, 0.010
+MOTOR_RIPPLE, MOTOR_H3 = 0.02, 0.3  # once per motor revolution, plus 30 % third harmonic
 
 # EDCU motion profile
 T_DELAY = 0.04  # command to motor start, s (recorded)
@@ -430,6 +434,10 @@ def position_tables(strokes: list[dict], cfg: Config, grid: np.ndarray):
     if lube.any():
         for q, (amp, lam) in enumerate(LUBE_NOISE):
             fr += lube * amp * np.sin(2 * math.pi / lam * p + col(f"lube_ph{q}"))
+    mw = col("motor") * MOTOR_RIPPLE * um
+    if mw.any():
+        th = p * KAPPA
+        fr += mw * (np.sin(th + col("motor_ph")) + MOTOR_H3 * np.sin(3 * th + col("nut_ph1")))
     obs = col("obstruction") * OBSTRUCTION * um
     if obs.any():
         a = col("obs_at")
@@ -697,6 +705,8 @@ def stroke_specs(ops: list[Operation], cfg: Config) -> list[dict]:
                     "lube_ph1": op.lube_phase[1],
                     "lube_ph2": op.lube_phase[2],
                     "obstruction": op.severity if op.label == "obstruction" else 0.0,
+                    "motor": op.severity if op.label == "motor_wear" else 0.0,
+                    "motor_ph": 2.0 * math.pi * door.enc_phase,
                     "obs_at": door.obstruction_at,
                     "timeout": T_DELAY + op.profile + TIMEOUT_EXTRA,
                     "noise_seed": [cfg.seed, 3, op.index, 0 if direction == "open" else 1],

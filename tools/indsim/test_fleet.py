@@ -209,6 +209,19 @@ class FleetTest(TempDirCase):
         healthy_maint = [e for e in events if e[2] == "maintenance"]
         self.assertTrue(all(not next(fd for fd in doors if fd.door.door_id == e[0]).fault for e in healthy_maint))
 
+    def test_fleet_adjustment_only_at_maintenance(self):
+        events = [(5, "inspection", ""), (10, "maintenance", ""), (12, "inspection", ""), (20, "replacement", "")]
+        adj = fleet.adjustments(events, np.random.default_rng(1))
+        self.assertEqual([at for at, _ in adj], [0, 10, 20])
+        one = (1.0,) * 6
+        self.assertEqual(fleet.adjustment_at(adj, 9), one)
+        self.assertNotEqual(fleet.adjustment_at(adj, 10), one)
+        self.assertEqual(fleet.adjustment_at(adj, 15), fleet.adjustment_at(adj, 10))
+        self.assertNotEqual(fleet.adjustment_at(adj, 20), fleet.adjustment_at(adj, 19))
+        f = fleet.adjustment_at(adj, 10)
+        self.assertEqual((f[0], f[1], f[2]), (f[3], f[4], f[5]))  # both directions alike
+        self.assertTrue(all(abs(math.log(x)) < 0.2 for x in f))
+
     def test_fleet_seed_changes_fleet(self):
         _, d1, _ = _plan()
         _, d2, _ = _plan(argv=["--fleet-seed", "8"])

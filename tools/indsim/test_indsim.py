@@ -60,6 +60,7 @@ TOL_DEFAULT = {"J": 0.05, "alpha": 0.12, "beta": 0.02}
 # Documented fault signatures at severity 1 (README.md), N m at the motor shaft.
 ROLLER_BUMP, ROLLER_PERIOD = 0.16, math.pi * 0.040  # bump every roller circumference
 NUT_RIPPLE, NUT_PERIOD = 0.03, 0.05  # sinusoid once per spindle turn (one lead)
+MOTOR_RIPPLE, MOTOR_PERIOD = 0.02, 0.05 / 1.5  # once per motor revolution (belt 1.5:1)
 KAPPA = 2 * math.pi * 1.5 / 0.05  # motor rad per m of leaf travel (1.5:1 belt, 50 mm lead)
 
 
@@ -160,7 +161,8 @@ class IndsimTest(TempDirCase):
             (cls.a, *common),
             (cls.a2, *common),
             # no variation, ideal sensors: exact truth scaling, clean fault signatures
-            (cls.b, "--seed", "12", "--operations", "9", "--profiles", "3.0",
+            (cls.b, "--seed", "12", "--operations", "12", "--profiles", "3.0",
+             "--mix", "normal=1,roller=1,nut=1,motor_wear=1",
              "--variation", "0", "--doors", "1", "--ideal-sensors"),
             # ideal sensors, nothing unmodelled
             (cls.c, "--seed", "13", "--operations", "2", "--profiles", "2.5",
@@ -323,7 +325,8 @@ class IndsimTest(TempDirCase):
         self._check_ls(self.e, TOL_DEFAULT, ("normal",))
 
     def test_fault_signatures(self):
-        """Roller bumps recur every roller circumference, nut ripple every spindle turn.
+        """Roller bumps recur every roller circumference, nut ripple every spindle turn,
+        motor-wear ripple every motor revolution.
 
         With ideal sensors and no variation, the least-squares residual is the
         unmodelled torque. The residual of a faulty stroke minus that of a healthy stroke
@@ -353,7 +356,8 @@ class IndsimTest(TempDirCase):
         for direction in ("open", "close"):
             healthy = residual(rows[("normal", direction)][0])
             for label, period, amp, ratio in (("roller", ROLLER_PERIOD, ROLLER_BUMP, 0.4),
-                                              ("nut", NUT_PERIOD, 2 * NUT_RIPPLE, 0.7)):
+                                              ("nut", NUT_PERIOD, 2 * NUT_RIPPLE, 0.7),
+                                              ("motor_wear", MOTOR_PERIOD, 2 * MOTOR_RIPPLE, 0.7)):
                 for row in rows[(label, direction)]:
                     s = float(ds.answers[row["operation_id"]]["severity"])
                     diff = residual(row) - healthy
@@ -364,7 +368,7 @@ class IndsimTest(TempDirCase):
                     self.assertGreater(right, ratio * s * amp, (label, direction))
                     self.assertGreater(right, 2.5 * wrong, (label, direction))
                     checked += 1
-        self.assertEqual(checked, 12)
+        self.assertEqual(checked, 18)
 
     # ---------------------------------------------------------------- CLI
     def test_cli_errors_are_clear(self):
