@@ -96,7 +96,11 @@ def failures(rec: dict) -> list[str]:
         v, where = got[name]
         ok = v >= bar if op == ">=" else v <= bar
         if not ok:
-            out.append(f"{name} {v:.1f} {'<' if op == '>=' else '>'} {bar:g}" + (f" ({where})" if where else ""))
+            why = ""
+            if where:
+                why = " (" + where + (": healthy operations alarmed" if where.startswith("normal") else
+                                      ": faulty operations missed, misclassified or `unknown`") + ")"
+            out.append(f"{name} {v:.1f} {'<' if op == '>=' else '>'} {bar:g}{why}")
     dw, ref = rec["estimate"]["doorwatch"], rec["estimate"]["reference"]
     worse = [k for k in PARAMS if dw[k] > ref[k] + TIE_PP]
     if worse:
@@ -154,15 +158,17 @@ def markdown(results: list[dict], wall_s: float | None = None, command: str | No
         q = quartiles(xs)
         out.append(f"| {name} | " + " | ".join(f"{x:.2f}" for x in q) + f" | {bar} |")
     out += ["", "## Per variant", "",
-            "| variant | control / profile / friction / encoder | Kt×, noise× | std cell | inc cell (where) | inc avg | FA % | unknown % | est. J/α/β % (ref) |",
+            "| variant | control / profile / friction / encoder | Kt×, noise× | std cell (where) | inc cell (where) | inc avg | FA std/inc | unknown: per class (all) | est. J/α/β % (ref) |",
             "|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         p, e = r["physics"], r["estimate"]
         est = "/".join(f"{e['doorwatch'][k]:.2f}" for k in PARAMS) + " (" + "/".join(f"{e['reference'][k]:.2f}" for k in PARAMS) + ")"
+        unk = ", ".join(f"{c} {u['unknown']}/{u['n']}" for c, u in r["unknown"]["per_class"].items())
+        fa = ", ".join(f"{r[s]['false_alarms']}/{r[s]['healthy']}" for s in ("standard", "incipient"))
         out.append(f"| {r['variant']} | {p['control']} / {p['profile']} / {p['friction']} / {p['encoder_cpr']} | "
-                   f"{p['kt_scale']:.2f}, {p['noise_scale']:.2f} | {r['standard']['cell']:.1f} | "
+                   f"{p['kt_scale']:.2f}, {p['noise_scale']:.2f} | {r['standard']['cell']:.1f} ({r['standard']['cell_at']}) | "
                    f"{r['incipient']['cell']:.1f} ({r['incipient']['cell_at']}) | {r['incipient']['average_min']:.1f} | "
-                   f"{r['false_alarm_pct']:.2f} | {r['unknown']['pct']:.1f} | {est} |")
+                   f"{fa} | {unk} ({r['unknown']['pct']:.1f} %) | {est} |")
     out += ["", "## Which variants fail, and why", ""]
     failing = [r for r in results if r["failures"]]
     if not failing:
@@ -178,8 +184,12 @@ def main(argv) -> int:
         print(__doc__.strip().splitlines()[-1].strip(), file=sys.stderr)
         return 2
     with open(argv[0]) as f:
-        results = [json.loads(line) for line in f if line.strip()]
-    text = markdown(results)
+        last = {}
+        for line in f:  # the last record of each variant (a later run supersedes)
+            if line.strip():
+                r = json.loads(line)
+                last[r["variant"]] = r
+    text = markdown([last[v] for v in sorted(last)])
     if len(argv) == 3 and argv[1] == "--out":
         with open(argv[2], "w") as f:
             f.write(text)

@@ -72,7 +72,7 @@ class FiguresTest(unittest.TestCase):
                             "reference": {"J": 1.0, "alpha": 2.0, "beta": 0.5}}}
         fails = figures.failures(rec)
         self.assertEqual(len(fails), 4, fails)
-        self.assertTrue(fails[0].startswith("incipient_cell 90.0 < 94 (nut 2.5 s)"))
+        self.assertTrue(fails[0].startswith("incipient_cell 90.0 < 94 (nut 2.5 s: faulty"), fails[0])
         self.assertIn("alpha 3.00 % vs 2.00 %", fails[-1])
 
 
