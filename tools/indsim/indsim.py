@@ -49,6 +49,9 @@ RATIOS = {
     # a leaf rubbing on an obstruction part of the way: no parameter change at all, only
     # a position-dependent friction band (an unmodelled effect)
     "obstruction": (1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    # a worn motor: bearing wear (viscous friction up) and brush wear (Coulomb friction
+    # up), with a commutation torque ripple once per motor revolution; Kt unchanged
+    "motor_wear": (1.0, 1.25, 1.08, 1.0, 1.25, 1.08),
 }
 CLASSES = ("normal",) + tuple(RATIOS)
 
@@ -110,8 +113,16 @@ U_BAND = 0.07  # Karnopp stick band, rad/s
 WAVE = ((0.008, 0.23), (0.003, 0.23), (0.004, 0.071))
 ROLLER_BUMP, ROLLER_CIRC, ROLLER_WIDTH = 0.16, math.pi * 0.040, 0.006
 NUT_RIPPLE, NUT_H2 = 0.03, 0.3  # once per spindle revolution, plus 30 % second harmonic
+NUT_HARMONICS = (1.0, 2.0)  # harmonics of the spindle revolution of the two ripple terms
+# Structure switches (physics variants, physics.py): the defaults are the model above.
+CONTROL = "cascade"  # "cascade" (speed PI -> current PI) or "voltage" (speed PI -> voltage)
+ANTIWINDUP = "backcalc"  # "backcalc" (back-calculation) or "clamp" (conditional integration)
+FRICTION = "karnopp"  # "karnopp" (stick band) or "tanh" (smooth sign, no sticking)
+TANH_SPEED = 0.2  # rad/s, speed scale of the tanh friction law
+PHYSICS = None  # the drawn physics variant (dict) when one is applied; see physics.py
 LUBE_NOISE = ((0.012, 0.0071), (0.009, 0.0113), (0.007, 0.0187))
 OBSTRUCTION, OBSTRUCTION_LEN, OBSTRUCTION_EDGE = 0.20, 0.20, 0.010
+MOTOR_RIPPLE, MOTOR_H3 = 0.02, 0.3  # once per motor revolution, plus 30 % third harmonic
 
 # EDCU motion profile
 T_DELAY = 0.04  # command to motor start, s (recorded)
@@ -133,16 +144,23 @@ _J_NOMINAL = 0.5 * (nominal_params()[0] + nominal_params()[3])
 W_CURRENT = 2.0 * math.pi * 400.0
 W_SPEED = 2.0 * math.pi * 12.0
 W_OBS = 2.0 * math.pi * 60.0
-GAINS = {
-    "kx": 20.0,  # position loop, 1/s
-    "kpu": _J_NOMINAL * W_SPEED / KT_NOM,  # speed loop, A s/rad
-    "kiu": _J_NOMINAL * W_SPEED / KT_NOM * W_SPEED / 5.0,  # A/rad
-    "kpi": LA_NOM * W_CURRENT,  # current loop, V/A
-    "kii": RA_NOM * W_CURRENT,  # V/(A s)
-    "kaw": W_CURRENT,  # back-calculation anti-windup, 1/s
-    "k1": 2.0 * 0.8 * W_OBS,  # encoder tracking observer
-    "k2": W_OBS * W_OBS,
-}
+
+
+def controller_gains() -> dict:
+    """Loop gains from the (nominal) motor constants and the loop bandwidths."""
+    return {
+        "kx": 20.0,  # position loop, 1/s
+        "kpu": _J_NOMINAL * W_SPEED / KT_NOM,  # speed loop, A s/rad
+        "kiu": _J_NOMINAL * W_SPEED / KT_NOM * W_SPEED / 5.0,  # A/rad
+        "kpi": LA_NOM * W_CURRENT,  # current loop, V/A
+        "kii": RA_NOM * W_CURRENT,  # V/(A s)
+        "kaw": W_CURRENT,  # back-calculation anti-windup, 1/s
+        "k1": 2.0 * 0.8 * W_OBS,  # encoder tracking observer
+        "k2": W_OBS * W_OBS,
+    }
+
+
+GAINS = controller_gains()
 
 # Sensors (ADC ranges give power-of-two LSBs, so quantized values print exactly)
 I_LSB, V_LSB, ADC_MIN, ADC_MAX = 2.0**-7, 2.0**-6, -2048, 2047  # 12 bit, +-16 A, +-32 V
@@ -410,11 +428,16 @@ def position_tables(strokes: list[dict], cfg: Config, grid: np.ndarray):
     nut = col("nut") * NUT_RIPPLE * um
     if nut.any():
         psi = p * (2 * math.pi / LEAD)
-        fr += nut * (np.sin(psi + col("nut_ph0")) + NUT_H2 * np.sin(2 * psi + col("nut_ph1")))
+        h1, h2 = NUT_HARMONICS
+        fr += nut * (np.sin(h1 * psi + col("nut_ph0")) + NUT_H2 * np.sin(h2 * psi + col("nut_ph1")))
     lube = col("lube") * um
     if lube.any():
         for q, (amp, lam) in enumerate(LUBE_NOISE):
             fr += lube * amp * np.sin(2 * math.pi / lam * p + col(f"lube_ph{q}"))
+    mw = col("motor") * MOTOR_RIPPLE * um
+    if mw.any():
+        th = p * KAPPA
+        fr += mw * (np.sin(th + col("motor_ph")) + MOTOR_H3 * np.sin(3 * th + col("nut_ph1")))
     obs = col("obstruction") * OBSTRUCTION * um
     if obs.any():
         a = col("obs_at")
@@ -489,6 +512,7 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
     dt_kiu, dt_kii, dt_kaw = dt * g["kiu"], dt * g["kii"], dt * g["kaw"]
     ff = _J_NOMINAL / KT_NOM
     neg_vbus = -vbus
+    cascade, backcalc, ra_n = CONTROL == "cascade", ANTIWINDUP == "backcalc", RA_NOM
     # states
     i = np.zeros(B)
     u = np.zeros(B)
@@ -545,11 +569,25 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
             eu = UR[k][key] + kx * (XR[k][key] - x_m) - uo
             ir_un = kpu * eu + iu + ff * AR[k][key]
             ir = np.minimum(np.maximum(ir_un, -I_MAX), I_MAX)
-            iu += dt_kiu * eu + dt_kaw * (ir - ir_un)
-            ei = ir - d * i_abs
-            v_un = kpi * ei + ii + ktn * uo
-            v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
-            ii += dt_kii * ei + dt_kaw * (v - v_un)
+            if cascade:
+                if backcalc:
+                    iu += dt_kiu * eu + dt_kaw * (ir - ir_un)
+                else:
+                    iu += dt_kiu * eu * (ir == ir_un)
+                ei = ir - d * i_abs
+                v_un = kpi * ei + ii + ktn * uo
+                v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
+                if backcalc:
+                    ii += dt_kii * ei + dt_kaw * (v - v_un)
+                else:
+                    ii += dt_kii * ei * (v == v_un)
+            else:  # no current loop: the current reference through Ra, plus back-EMF
+                v_un = ra_n * ir + ktn * uo
+                v = np.minimum(np.maximum(v_un, neg_vbus), vbus)
+                if backcalc:
+                    iu += dt_kiu * eu + dt_kaw * (ir - ir_un + (v - v_un) * (1.0 / ra_n))
+                else:
+                    iu += dt_kiu * eu * ((ir == ir_un) & (v == v_un))
             # end of stroke: stopped against the end for STALL_TIME, or timeout
             if t > t_arm:
                 stall = (stall + dt) * (uo < STALL_SPEED)
@@ -602,7 +640,9 @@ def simulate(strokes: list[dict], cfg: Config, progress=None):
             t_cons += d * (hard - buf)
         fr = np.maximum(fr, 0.0)
         moving = np.abs(u) > U_BAND
-        if moving.all():
+        if FRICTION == "tanh":
+            fric = fr * np.tanh(u * (1.0 / TANH_SPEED))
+        elif moving.all():
             fric = fr * np.sign(u)
         else:  # Karnopp stick band: friction holds the door up to the breakaway level
             hold = kt * i + t_cons + j * u / dt
@@ -665,6 +705,8 @@ def stroke_specs(ops: list[Operation], cfg: Config) -> list[dict]:
                     "lube_ph1": op.lube_phase[1],
                     "lube_ph2": op.lube_phase[2],
                     "obstruction": op.severity if op.label == "obstruction" else 0.0,
+                    "motor": op.severity if op.label == "motor_wear" else 0.0,
+                    "motor_ph": 2.0 * math.pi * door.enc_phase,
                     "obs_at": door.obstruction_at,
                     "timeout": T_DELAY + op.profile + TIMEOUT_EXTRA,
                     "noise_seed": [cfg.seed, 3, op.index, 0 if direction == "open" else 1],
@@ -680,7 +722,7 @@ MANIFEST_HEADER = "operation_id,door_id,direction,profile_s,label,file"
 STROKE_HEADER = "time_s,current_a,voltage_v,angle_rad"
 TRUTH_HEADER = "operation_id,direction,J,alpha,beta,Ke"
 ANSWERS_HEADER = "operation_id,label,severity"
-OUTPUT_FILES = ("manifest.csv", "truth.csv", "answers.csv", "dataset.toml", "indsim.json")
+OUTPUT_FILES = ("manifest.csv", "truth.csv", "answers.csv", "dataset.toml", "indsim.json", "events.csv", "physics.json")
 
 
 def _options_without_out(argv: list) -> list:
@@ -770,13 +812,11 @@ class Progress:
             sys.stderr.flush()
 
 
-def generate(cfg: Config, force: bool = False, progress: bool = False, log=print) -> dict:
-    """Simulate and write a dataset; return a summary dict."""
-    t0 = time.perf_counter()
-    prepare_out(cfg.out, force)
-    fleet = make_fleet(cfg.fleet_seed, cfg.doors, cfg.variation)
-    ops = plan(cfg, fleet)
-    specs = stroke_specs(ops, cfg)
+def simulate_and_write(cfg: Config, specs: list[dict], progress: bool) -> tuple[dict, int, int]:
+    """Simulate every stroke of specs in batches and write strokes/NNNNNN-DIR.csv.
+
+    Returns (relative path per spec index, bytes written, samples written).
+    """
     ts = cfg.sample_period_ns * 1e-9
     n_times = int((max(cfg.profiles) + T_DELAY + TIMEOUT_EXTRA + T_POST) / ts) + 3
     times = [repr((m * cfg.sample_period_ns) / 1e9) for m in range(n_times)]
@@ -803,6 +843,18 @@ def generate(cfg: Config, force: bool = False, progress: bool = False, log=print
         done += len(batch)
         bar.show(done, "simulating")
     bar.close()
+    return paths, nbytes, samples
+
+
+def generate(cfg: Config, force: bool = False, progress: bool = False, log=print) -> dict:
+    """Simulate and write a dataset; return a summary dict."""
+    t0 = time.perf_counter()
+    prepare_out(cfg.out, force)
+    fleet = make_fleet(cfg.fleet_seed, cfg.doors, cfg.variation)
+    ops = plan(cfg, fleet)
+    specs = stroke_specs(ops, cfg)
+    ts = cfg.sample_period_ns * 1e-9
+    paths, nbytes, samples = simulate_and_write(cfg, specs, progress)
     # manifest, truth, answers
     man = [MANIFEST_HEADER]
     tru = [TRUTH_HEADER]
@@ -875,6 +927,7 @@ def generate(cfg: Config, force: bool = False, progress: bool = False, log=print
     with open(os.path.join(cfg.out, "indsim.json"), "w", encoding="ascii", newline="\n") as f:
         json.dump(meta, f, indent=1, sort_keys=True)
         f.write("\n")
+    write_physics(cfg.out)
     table = {}
     for op in ops:
         table.setdefault(op.label, {}).setdefault(op.profile, 0)
@@ -1032,7 +1085,41 @@ alpha_o 1.026 beta_o 1.023), plus position-dependent signatures scaled by s: a w
 roller's flat spot (a friction bump every {ROLLER_CIRC * 1000:.0f} mm of travel), drive-nut
 wear (torque ripple once per spindle revolution = every {GEAR:g} motor revolutions).
 Same seed, same options -> the same bytes. See tools/indsim/README.md.
+
+fleet mode: indsim.py --fleet --help (a fleet's history: door spread, temperature,
+growing faults, maintenance events; manifest with started_at and ambient_c; events.csv)
 """
+
+
+def add_physics_options(ap: argparse.ArgumentParser) -> None:
+    grp = ap.add_mutually_exclusive_group()
+    grp.add_argument("--variant", type=int, metavar="SEED",
+                     help="draw a physics variant (motor, controller, profile, encoder, noise, "
+                     "friction, fault shapes; see physics.py) and write it to physics.json")
+    grp.add_argument("--physics", metavar="FILE",
+                     help="use the physics variant in FILE (a physics.json)")
+
+
+def apply_physics_options(args) -> None:
+    """Apply --variant or --physics to this module's design constants (before simulating)."""
+    if args.variant is None and args.physics is None:
+        return
+    sys.modules.setdefault("indsim", sys.modules[__name__])
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import physics
+
+    if args.variant is not None and args.variant < 0:
+        raise UsageError(f"--variant {args.variant}: expected a seed >= 0")
+    core = sys.modules[__name__]
+    physics.apply(core, physics.draw(args.variant) if args.variant is not None else physics.load(args.physics, core))
+
+
+def write_physics(out: str) -> None:
+    """physics.json: the applied physics variant, when there is one."""
+    if PHYSICS is not None:
+        with open(os.path.join(out, "physics.json"), "w", encoding="ascii", newline="\n") as f:
+            json.dump(PHYSICS, f, indent=1, sort_keys=True)
+            f.write("\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -1086,6 +1173,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "signatures (end stops stay; default: %(default)s)")
     ap.add_argument("--ideal-sensors", action="store_true",
                     help="no noise, no ADC or encoder quantization (for checking the model)")
+    add_physics_options(ap)
     ap.add_argument("--force", action="store_true",
                     help="replace an earlier indsim dataset in --out")
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -1126,6 +1214,7 @@ def config_from_args(args, argv) -> Config:
             raise UsageError(f"--{name} {val}: expected a scale between 0 and 10")
     if args.seed < 0 or args.fleet_seed < 0:
         raise UsageError("--seed and --fleet-seed must be >= 0")
+    apply_physics_options(args)
     return Config(
         out=args.out,
         seed=args.seed,
@@ -1146,13 +1235,12 @@ def config_from_args(args, argv) -> Config:
     )
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    ap = build_parser()
+def run_cli(ap, argv, make_config, gen, prog: str) -> int:
+    """Parse argv, build the configuration and generate; exit status 2 on bad input."""
     args = ap.parse_args(argv)
     try:
-        cfg = config_from_args(args, argv)
-        generate(
+        cfg = make_config(args, argv)
+        gen(
             cfg,
             force=args.force,
             progress=(not args.quiet) and sys.stderr.isatty(),
@@ -1160,12 +1248,23 @@ def main(argv=None) -> int:
         )
     except UsageError as e:
         ap.print_usage(sys.stderr)
-        print(f"indsim.py: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:
-        print(f"indsim.py: error: {e}", file=sys.stderr)
+        print(f"{prog}: error: {e}", file=sys.stderr)
         return 1
     return 0
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--fleet" in argv:  # the fleet history mode lives in fleet.py beside this file
+        sys.modules.setdefault("indsim", sys.modules[__name__])
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        import fleet
+
+        return fleet.main([a for a in argv if a != "--fleet"])
+    return run_cli(build_parser(), argv, config_from_args, generate, "indsim.py")
 
 
 if __name__ == "__main__":

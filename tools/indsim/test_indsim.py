@@ -36,6 +36,8 @@ except ImportError as e:  # pragma: no cover
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import indsim  # noqa: E402
+from test_fleet import FleetTest, TempDirCase  # noqa: E402,F401  (FleetTest: indsim --fleet)
+from test_physics import PhysicsTest  # noqa: E402,F401  (physics variants)
 
 # The paper's Table 4, typed in again here (independently of indsim.py).
 T4_NORMAL = {"J_c": 0.00643, "alpha_c": 0.0056, "beta_c": 1.272,
@@ -58,6 +60,7 @@ TOL_DEFAULT = {"J": 0.05, "alpha": 0.12, "beta": 0.02}
 # Documented fault signatures at severity 1 (README.md), N m at the motor shaft.
 ROLLER_BUMP, ROLLER_PERIOD = 0.16, math.pi * 0.040  # bump every roller circumference
 NUT_RIPPLE, NUT_PERIOD = 0.03, 0.05  # sinusoid once per spindle turn (one lead)
+MOTOR_RIPPLE, MOTOR_PERIOD = 0.02, 0.05 / 1.5  # once per motor revolution (belt 1.5:1)
 KAPPA = 2 * math.pi * 1.5 / 0.05  # motor rad per m of leaf travel (1.5:1 belt, 50 mm lead)
 
 
@@ -149,21 +152,17 @@ class Dataset:
         return x / true - 1.0
 
 
-class IndsimTest(unittest.TestCase):
-    tmp: tempfile.TemporaryDirectory
-
+class IndsimTest(TempDirCase):
     @classmethod
     def setUpClass(cls):
-        cls.tmp = tempfile.TemporaryDirectory(prefix="indsim-test-")
-        root = cls.tmp.name
-        for name in ("a", "a2", "b", "c", "d", "e", "f"):
-            setattr(cls, name, os.path.join(root, name))
+        cls.make_dirs("a", "a2", "b", "c", "d", "e", "f")
         common = ("--seed", "11", "--operations", "4", "--profiles", "2.5,3.0")
         generate_all([
             (cls.a, *common),
             (cls.a2, *common),
             # no variation, ideal sensors: exact truth scaling, clean fault signatures
-            (cls.b, "--seed", "12", "--operations", "9", "--profiles", "3.0",
+            (cls.b, "--seed", "12", "--operations", "12", "--profiles", "3.0",
+             "--mix", "normal=1,roller=1,nut=1,motor_wear=1",
              "--variation", "0", "--doors", "1", "--ideal-sensors"),
             # ideal sensors, nothing unmodelled
             (cls.c, "--seed", "13", "--operations", "2", "--profiles", "2.5",
@@ -177,10 +176,6 @@ class IndsimTest(unittest.TestCase):
             # another seed
             (cls.f, "--seed", "99", "--operations", "1", "--profiles", "2.5", "--mix", "normal=1"),
         ])
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.tmp.cleanup()
 
     # ---------------------------------------------------------------- format
     def test_headers_exact(self):
@@ -330,7 +325,8 @@ class IndsimTest(unittest.TestCase):
         self._check_ls(self.e, TOL_DEFAULT, ("normal",))
 
     def test_fault_signatures(self):
-        """Roller bumps recur every roller circumference, nut ripple every spindle turn.
+        """Roller bumps recur every roller circumference, nut ripple every spindle turn,
+        motor-wear ripple every motor revolution.
 
         With ideal sensors and no variation, the least-squares residual is the
         unmodelled torque. The residual of a faulty stroke minus that of a healthy stroke
@@ -360,7 +356,8 @@ class IndsimTest(unittest.TestCase):
         for direction in ("open", "close"):
             healthy = residual(rows[("normal", direction)][0])
             for label, period, amp, ratio in (("roller", ROLLER_PERIOD, ROLLER_BUMP, 0.4),
-                                              ("nut", NUT_PERIOD, 2 * NUT_RIPPLE, 0.7)):
+                                              ("nut", NUT_PERIOD, 2 * NUT_RIPPLE, 0.7),
+                                              ("motor_wear", MOTOR_PERIOD, 2 * MOTOR_RIPPLE, 0.7)):
                 for row in rows[(label, direction)]:
                     s = float(ds.answers[row["operation_id"]]["severity"])
                     diff = residual(row) - healthy
@@ -371,7 +368,7 @@ class IndsimTest(unittest.TestCase):
                     self.assertGreater(right, ratio * s * amp, (label, direction))
                     self.assertGreater(right, 2.5 * wrong, (label, direction))
                     checked += 1
-        self.assertEqual(checked, 12)
+        self.assertEqual(checked, 18)
 
     # ---------------------------------------------------------------- CLI
     def test_cli_errors_are_clear(self):
