@@ -1,16 +1,17 @@
 //! The fleet runner: streams any [`Source`] (a dataset folder, JSON Lines, a folder of
-//! datasets, a Parquet archive) through a per-operation [`Job`] on all cores, with
-//! bounded memory, a progress bar with rate and ETA, and — with an output file — a
-//! journal that lets an interrupted run be resumed without redoing finished work.
+//! datasets, a Parquet archive) through a per-operation [`Job`] with the library's
+//! batch driver ([`doorwatch::batch`]: all cores, bounded memory, results in input
+//! order), formats each structured result as rows ([`Rows`]), shows a progress bar with
+//! rate and ETA, and — with an output file — keeps a journal that lets an interrupted
+//! run be resumed without redoing finished work. [`run_plain`] is the same driver for
+//! the commands' in-memory outputs (a sink of their own, a progress bar, no journal).
 //!
 //! # Memory
 //!
-//! Work is read and processed in rounds of a few operations per worker thread: each
-//! worker reads an operation into its own reusable buffers and processes it at once; the
-//! round's output rows (a few hundred bytes per operation) are written in source order
-//! before the round after next is read. Memory is therefore bounded by the largest
-//! operation (or Parquet row group) times the number of threads, whatever the size of
-//! the input. The next round is read while the current one is processed.
+//! See [`doorwatch::batch`]: rounds of a few operations per worker thread; the round's
+//! output rows (a few hundred bytes per operation) are written in source order before
+//! the round after next is read, so memory is bounded by the largest operation (or
+//! Parquet row group) times the number of threads, whatever the size of the input.
 //!
 //! # Output, journal and resuming
 //!
@@ -34,20 +35,17 @@
 //! The environment variable `DOORWATCH_FLEET_DELAY_MS` makes the runner sleep that long
 //! after every round; it exists for the interruption tests.
 
-use crate::cmd::common::progress;
+use crate::cmd::common::{describe_skip, progress};
 use anyhow::{Context, Result, bail};
-use doorwatch::Operation;
+use doorwatch::batch::{self, BatchError, Event, Job, SourceUnits};
 use doorwatch::dataset::{
-    Cursor, OnError, Part, ReadOptions, SizeHint, Skipped, Source, Work, WorkKind, WorkReader,
-    WorkScratch, read_work,
+    Cursor, DatasetError, OnError, Part, ReadOptions, SizeHint, Source, Work,
 };
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// `format` of the journal's first line.
@@ -78,25 +76,16 @@ impl Tally {
     }
 }
 
-/// What a fleet run does with each operation.
-pub trait Job: Sync {
-    /// Per-thread working memory.
-    type Scratch: Send;
-    /// A fresh scratch (one per worker thread, reused).
-    fn scratch(&self) -> Self::Scratch;
+/// How a fleet run writes the structured result of one operation (`O`, a job's
+/// [`Job::Output`]) as rows.
+pub trait Rows<O> {
     /// The first line(s) of the output (e.g. a CSV header, with its line end), or empty.
     /// `with_dataset`: the rows carry a leading `dataset` field (archives).
     fn header(&self, with_dataset: bool) -> String;
-    /// Appends the rows of `op` to `out`; `dataset` is the archive member's name (for a
-    /// leading `dataset` field) when the input is an archive. Returns the counts of the
+    /// Appends the rows of `result` to `out`; `dataset` is the archive member's name (for
+    /// a leading `dataset` field) when the input is an archive. Returns the counts of the
     /// rows written (`operations` is counted by the runner).
-    fn process(
-        &self,
-        op: &Operation,
-        dataset: Option<&str>,
-        scratch: &mut Self::Scratch,
-        out: &mut Vec<u8>,
-    ) -> Tally;
+    fn write(&self, result: &O, dataset: Option<&str>, out: &mut Vec<u8>) -> Tally;
     /// Everything that determines the output besides the input (settings, format,
     /// version), compared on `--resume`.
     fn fingerprint(&self) -> String;
@@ -252,7 +241,7 @@ fn read_journal(path: &Path, want: &JournalHeader) -> Result<Recovered> {
 }
 
 /// The output file, its journal, and their state.
-struct Sink {
+struct Files {
     out: Box<dyn Write>,
     /// The file behind `out` (to flush to disk), when writing to a file.
     file: Option<File>,
@@ -263,7 +252,7 @@ struct Sink {
     journal_path: Option<PathBuf>,
 }
 
-impl Sink {
+impl Files {
     fn write(&mut self, bytes: &[u8]) -> Result<()> {
         self.out
             .write_all(bytes)
@@ -310,9 +299,9 @@ fn open_sink(
     out: &Output,
     header: &JournalHeader,
     csv_header: &str,
-) -> Result<(Sink, Option<Recovered>)> {
+) -> Result<(Files, Option<Recovered>)> {
     let Some(path) = &out.path else {
-        let mut s = Sink {
+        let mut s = Files {
             out: Box::new(std::io::BufWriter::with_capacity(
                 1 << 16,
                 std::io::stdout(),
@@ -377,7 +366,7 @@ fn open_sink(
         j.set_len(rec.journal_len)?;
         let mut j2 = j.try_clone()?;
         j2.seek(SeekFrom::End(0))?;
-        let s = Sink {
+        let s = Files {
             out: Box::new(std::io::BufWriter::with_capacity(1 << 16, f2)),
             file: Some(f),
             journal: Some(j2),
@@ -414,7 +403,7 @@ fn open_sink(
     head.push('\n');
     j.write_all(head.as_bytes())?;
     j.sync_data()?;
-    let mut s = Sink {
+    let mut s = Files {
         out: Box::new(std::io::BufWriter::with_capacity(1 << 16, f.try_clone()?)),
         file: Some(f),
         journal: Some(j),
@@ -425,46 +414,6 @@ fn open_sink(
     };
     s.write(csv_header.as_bytes())?;
     Ok((s, None))
-}
-
-/// The result of one unit of work.
-struct Done {
-    out: Vec<u8>,
-    tally: Tally,
-    skipped: Vec<String>,
-    error: Option<doorwatch::dataset::DatasetError>,
-}
-
-fn describe(part: &Part<'_>, s: &Skipped) -> String {
-    let id = s.operation_id.as_deref().unwrap_or("?");
-    match part.name {
-        Some(n) => format!("{n}: operation {id}: {}", s.error),
-        None => format!("operation {id}: {}", s.error),
-    }
-}
-
-/// Reads up to `target` operations' worth of work.
-fn read_round(reader: &mut WorkReader<'_>, target: u64) -> Result<Vec<Work>> {
-    let mut works = Vec::new();
-    let mut weight = 0u64;
-    while weight < target {
-        match reader.next_work() {
-            None => break,
-            Some(w) => {
-                let w = w?;
-                weight += match (&w.kind, reader.parts().get(w.part).map(|p| p.source)) {
-                    #[cfg(feature = "parquet")]
-                    (WorkKind::RowGroup(g), Some(Source::Parquet(q))) => {
-                        (q.group_rows(*g) / 2).max(1)
-                    }
-                    (WorkKind::Line(..), _) => 2,
-                    _ => 1,
-                };
-                works.push(w);
-            }
-        }
-    }
-    Ok(works)
 }
 
 fn bar(src: &Source, what: &str) -> ProgressBar {
@@ -484,17 +433,91 @@ fn bar(src: &Source, what: &str) -> ProgressBar {
     }
 }
 
-/// Runs `job` over every operation of `src` (see the [module docs](self)).
-pub fn run<J: Job>(
+/// The sink of a fleet run: formats every result as rows, writes them and the journal,
+/// shows the progress.
+struct FleetSink<'a, R> {
+    rows: &'a R,
+    files: Files,
+    parts: Vec<Part<'a>>,
+    src: &'a Source,
+    pb: ProgressBar,
+    tally: Tally,
+    skipped: Vec<String>,
+    cursor: Cursor,
+    buf: Vec<u8>,
+    checkpoint: Duration,
+    last_checkpoint: Instant,
+    delay: Option<Duration>,
+}
+
+impl<R> FleetSink<'_, R> {
+    /// Keeps what came before `e` (a checkpoint), then stops with `e`.
+    fn stop(&mut self, e: DatasetError, context: String) -> anyhow::Error {
+        if let Err(c) = self.files.checkpoint(self.cursor, self.tally) {
+            return c;
+        }
+        self.pb.finish_and_clear();
+        anyhow::Error::new(e).context(context)
+    }
+}
+
+impl<O, R: Rows<O>> batch::Sink<Work, O> for FleetSink<'_, R> {
+    type Error = anyhow::Error;
+
+    fn unit(&mut self, unit: &Work, events: Vec<Event<O>>) -> Result<()> {
+        let name = self.parts.get(unit.part).and_then(|p| p.name);
+        for e in events {
+            match e {
+                Event::Output(o) => {
+                    self.buf.clear();
+                    let mut t = self.rows.write(&o, name, &mut self.buf);
+                    t.operations = 1;
+                    self.files.write(&self.buf)?;
+                    self.tally.add(t);
+                }
+                Event::Skipped(s) => {
+                    let s = describe_skip(name, &s);
+                    self.pb.suspend(|| eprintln!("warning: skipped: {s}"));
+                    let seq = self.files.seq + 1;
+                    self.files.journal_line(&JournalLine::Skip {
+                        seq,
+                        skip: s.clone(),
+                    })?;
+                    self.skipped.push(s);
+                    self.tally.skipped += 1;
+                }
+            }
+        }
+        self.cursor = unit.end;
+        Ok(())
+    }
+
+    fn round(&mut self) -> Result<()> {
+        self.pb.set_position(self.src.progress_at(&self.cursor));
+        if self.last_checkpoint.elapsed() >= self.checkpoint {
+            self.files.checkpoint(self.cursor, self.tally)?;
+            self.last_checkpoint = Instant::now();
+        }
+        if let Some(d) = self.delay {
+            std::thread::sleep(d);
+        }
+        Ok(())
+    }
+}
+
+/// Runs `job` over every operation of `src`, writing its results as `rows` (see the
+/// [module docs](self)).
+pub fn run<J: Job, R: Rows<J::Output>>(
     src: &Source,
     opts: &ReadOptions,
     job: &J,
+    rows: &R,
     output: &Output,
     what: &str,
 ) -> Result<Summary> {
     let started = Instant::now();
     let with_dataset = src.as_archive().is_some();
-    let csv_header = job.header(with_dataset);
+    let csv_header = rows.header(with_dataset);
     let input = std::fs::canonicalize(src.path())
         .unwrap_or_else(|_| src.path().to_path_buf())
         .display()
@@ -505,7 +528,7 @@ pub fn run<J: Job>(
         input,
         fingerprint: format!(
             "{}; on_error {}",
-            job.fingerprint(),
+            rows.fingerprint(),
             match opts.on_error {
                 OnError::Fail => "fail",
                 OnError::Skip => "skip",
@@ -513,13 +536,10 @@ pub fn run<J: Job>(
         ),
         output_header_len: csv_header.len() as u64,
     };
-    let (mut sink, recovered) = open_sink(output, &head, &csv_header)?;
+    let (files, recovered) = open_sink(output, &head, &csv_header)?;
     let start = recovered.as_ref().map(|r| r.cursor).unwrap_or_default();
-    let mut tally = recovered.as_ref().map(|r| r.tally).unwrap_or_default();
     let earlier = recovered.as_ref().map(|r| r.tally);
-    let mut skipped: Vec<String> = recovered.map(|r| r.skipped).unwrap_or_default();
-    let mut reader = WorkReader::new(src, opts, start)?;
-    let parts = reader.parts().to_vec();
+    let mut units = SourceUnits::new(src, opts, start)?;
 
     let pb = bar(src, what);
     if let Some(e) = &earlier {
@@ -532,135 +552,117 @@ pub fn run<J: Job>(
             )
         });
     }
-    let threads = rayon::current_num_threads().max(1);
-    let target = 8 * threads as u64;
-    let scratches: Vec<Mutex<(J::Scratch, WorkScratch)>> = (0..threads + 1)
-        .map(|_| Mutex::new((job.scratch(), WorkScratch::default())))
-        .collect();
-    let delay = std::env::var("DOORWATCH_FLEET_DELAY_MS")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-        .map(Duration::from_millis);
-    let mut last_checkpoint = Instant::now();
-    let mut cursor = start;
-
-    let process = |works: &[Work]| -> Vec<Done> {
-        works
-            .par_iter()
-            .map(|w| {
-                let k = rayon::current_thread_index().map_or(threads, |i| i.min(threads));
-                let mut guard = scratches[k]
-                    .lock()
-                    .unwrap_or_else(|poison| poison.into_inner());
-                let (js, ws) = &mut *guard;
-                let part = &parts[w.part];
-                let mut d = Done {
-                    out: Vec::new(),
-                    tally: Tally::default(),
-                    skipped: Vec::new(),
-                    error: None,
-                };
-                let r = read_work(&parts, w, opts, ws, &mut |r| match r {
-                    Ok(op) => {
-                        let mut t = job.process(op, part.name, js, &mut d.out);
-                        t.operations = 1;
-                        d.tally.add(t);
-                    }
-                    Err(s) => {
-                        d.tally.skipped += 1;
-                        d.skipped.push(describe(part, &s));
-                    }
-                });
-                d.error = r.err();
-                d
-            })
-            .collect()
+    let mut sink = FleetSink {
+        rows,
+        files,
+        parts: units.parts().to_vec(),
+        src,
+        pb,
+        tally: earlier.unwrap_or_default(),
+        skipped: recovered.map(|r| r.skipped).unwrap_or_default(),
+        cursor: start,
+        buf: Vec::new(),
+        checkpoint: output.checkpoint,
+        last_checkpoint: Instant::now(),
+        delay: std::env::var("DOORWATCH_FLEET_DELAY_MS")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+            .map(Duration::from_millis),
     };
-
-    let mut next = read_round(&mut reader, target)?;
-    let mut next_err = None;
-    while !next.is_empty() {
-        let works = std::mem::take(&mut next);
-        let (done, upcoming) = rayon::join(
-            || process(&works),
-            || {
-                if next_err.is_some() {
-                    return Ok(Vec::new());
-                }
-                read_round(&mut reader, target)
-            },
-        );
-        match upcoming {
-            Ok(v) => next = v,
-            Err(e) => next_err = Some(e),
+    let r = batch::run(&mut units, job, &mut sink, &batch::Options::default());
+    drop(units);
+    match r {
+        Ok(_) => {}
+        Err(BatchError::Sink(e)) => return Err(e),
+        Err(BatchError::Operation(e)) | Err(BatchError::Options(e)) => {
+            // Keep what came before the bad operation, then stop.
+            let hint = if output.path.is_some() {
+                format!(
+                    "\n{} operation(s) are done and kept; fix the input (or use \
+                     --skip-bad) and add --resume to go on from here",
+                    sink.tally.operations
+                )
+            } else {
+                String::new()
+            };
+            return Err(sink.stop(e, format!("stopped{hint}")));
         }
-        for (w, d) in works.iter().zip(done) {
-            if let Some(e) = d.error {
-                // Keep what came before the bad operation, then stop.
-                sink.checkpoint(cursor, tally)?;
-                pb.finish_and_clear();
-                let hint = if output.path.is_some() {
-                    format!(
-                        "\n{} operation(s) are done and kept; fix the input (or use \
-                         --skip-bad) and add --resume to go on from here",
-                        tally.operations
-                    )
-                } else {
-                    String::new()
-                };
-                return Err(anyhow::Error::new(e).context(format!("stopped{hint}")));
-            }
-            sink.write(&d.out)?;
-            for s in &d.skipped {
-                pb.suspend(|| eprintln!("warning: skipped: {s}"));
-                let seq = sink.seq + 1;
-                sink.journal_line(&JournalLine::Skip {
-                    seq,
-                    skip: s.clone(),
-                })?;
-            }
-            skipped.extend(d.skipped);
-            tally.add(d.tally);
-            cursor = w.end;
-        }
-        for w in works {
-            reader.recycle(w);
-        }
-        pb.set_position(src.progress_at(&cursor));
-        if last_checkpoint.elapsed() >= output.checkpoint {
-            sink.checkpoint(cursor, tally)?;
-            last_checkpoint = Instant::now();
-        }
-        if let Some(d) = delay {
-            std::thread::sleep(d);
-        }
-        if next.is_empty()
-            && let Some(e) = next_err.take()
-        {
-            sink.checkpoint(cursor, tally)?;
-            pb.finish_and_clear();
-            return Err(e.context("stopped: cannot read the input"));
+        Err(BatchError::Input(e)) => {
+            return Err(sink.stop(e, "stopped: cannot read the input".into()));
         }
     }
-    sink.checkpoint(cursor, tally)?;
-    pb.finish_and_clear();
-    drop(reader);
-    if let (Some(path), Some(partial)) = (&output.path, &sink.partial) {
+    sink.files.checkpoint(sink.cursor, sink.tally)?;
+    sink.pb.finish_and_clear();
+    if let (Some(path), Some(partial)) = (&output.path, &sink.files.partial) {
         if path.exists() {
             std::fs::remove_file(path)
                 .with_context(|| format!("cannot replace {}", path.display()))?;
         }
         std::fs::rename(partial, path)
             .with_context(|| format!("cannot move {} to {}", partial.display(), path.display()))?;
-        if let Some(j) = &sink.journal_path {
+        if let Some(j) = &sink.files.journal_path {
             let _ = std::fs::remove_file(j);
         }
     }
     Ok(Summary {
-        tally,
+        tally: sink.tally,
         earlier,
-        skipped,
+        skipped: sink.skipped,
         elapsed: started.elapsed(),
+    })
+}
+
+/// A command's own sink with the progress bar of its source.
+struct Shown<'a, K> {
+    inner: &'a mut K,
+    src: &'a Source,
+    pb: ProgressBar,
+    at: Cursor,
+}
+
+impl<O, K: batch::Sink<Work, O, Error = anyhow::Error>> batch::Sink<Work, O> for Shown<'_, K> {
+    type Error = anyhow::Error;
+
+    fn unit(&mut self, unit: &Work, events: Vec<Event<O>>) -> Result<()> {
+        self.at = unit.end;
+        self.inner.unit(unit, events)
+    }
+
+    fn round(&mut self) -> Result<()> {
+        self.pb.set_position(self.src.progress_at(&self.at));
+        self.inner.round()
+    }
+}
+
+/// Runs `job` over every operation of `src` into the command's own `sink` (results in
+/// input order), with a progress bar and no journal: the in-memory and standard-output
+/// forms of the commands. An operation that cannot be read (without `--skip-bad`) is
+/// the error.
+pub fn run_plain<J, K>(
+    src: &Source,
+    opts: &ReadOptions,
+    job: &J,
+    sink: &mut K,
+    what: &str,
+) -> Result<batch::Stats>
+where
+    J: Job,
+    K: batch::Sink<Work, J::Output, Error = anyhow::Error>,
+{
+    let mut units = SourceUnits::new(src, opts, Cursor::default())?;
+    let mut shown = Shown {
+        inner: sink,
+        src,
+        pb: bar(src, what),
+        at: Cursor::default(),
+    };
+    let r = batch::run(&mut units, job, &mut shown, &batch::Options::default());
+    shown.pb.finish_and_clear();
+    r.map_err(|e| match e {
+        BatchError::Operation(e) | BatchError::Input(e) | BatchError::Options(e) => {
+            anyhow::Error::new(e)
+        }
+        BatchError::Sink(e) => e,
     })
 }
 

@@ -4,6 +4,7 @@
 //! (service). Each subcommand lives in its own module under `cmd/`.
 
 mod cmd;
+mod evaluation;
 mod fleet;
 mod report;
 

@@ -7,6 +7,7 @@
 //! no coordinated omission); without one (`rate = 0`, closed loop) from the actual send.
 
 use doorwatch::Operation;
+use doorwatch::signal::quantile::nearest_rank;
 use serde::{Deserialize, Serialize};
 use serde_json::value::RawValue;
 use std::io::Write;
@@ -212,11 +213,10 @@ pub fn percentiles(v: &mut [f64]) -> Percentiles {
         return Percentiles::default();
     }
     v.sort_by(f64::total_cmp);
-    let at = |p: f64| v[((p / 100.0 * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
     Percentiles {
-        p50: at(50.0),
-        p90: at(90.0),
-        p99: at(99.0),
+        p50: nearest_rank(v, 0.5),
+        p90: nearest_rank(v, 0.9),
+        p99: nearest_rank(v, 0.99),
         max: v[v.len() - 1],
     }
 }

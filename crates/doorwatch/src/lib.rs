@@ -20,12 +20,15 @@
 //!
 //! [`diagnose`] joins the stages into one trained model; [`sim`] is the test rig (a
 //! physical door simulator); [`dataset`] reads and writes the interchange format; and
-//! [`signal`] holds the shared numerical kernels (LIF, splines).
+//! [`signal`] holds the shared numerical kernels (LIF, splines). [`batch`] runs a
+//! per-operation job over a source on all cores with bounded memory and hands the
+//! results to a sequential sink in input order (the fleet runs of the CLI).
 //!
 //! Every method follows one vocabulary: a *config* struct (serde, documented defaults,
 //! validated once by `check()`) that `fit`s into a serialisable *model* which `score`s or
 //! `predict`s. Each module has one error enum.
 
+pub mod batch;
 pub mod dataset;
 pub mod detect;
 pub mod diagnose;

@@ -1,9 +1,9 @@
 //! `doorwatch demo`: the paper's experiment end to end on the simulated rig.
 
-use super::common::progress;
-use super::diagnose::{open_source, with_threads};
-use super::evaluate::{confusion_text, detection_text, evaluate_source, table4_text, table7_text};
-use super::train::print_summary;
+use super::common::{open_source, print_model_summary, progress, read_all, with_threads};
+use crate::evaluation::{
+    confusion_text, detection_text, evaluate_source, table4_text, table7_text,
+};
 use crate::report;
 use anyhow::{Context, bail};
 use doorwatch::diagnose::TrainConfig;
@@ -170,7 +170,7 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
 
     println!("\n2. training:");
     let (src, opts) = open_source(&train, false)?;
-    let (ops, _) = super::diagnose::read_all(&src, &opts, "read")?;
+    let (ops, _) = read_all(&src, &opts, "read")?;
     let mut cfg = TrainConfig::default();
     if let Some(k) = src.info()?.torque_constant {
         cfg.estimate.torque_constant = k;
@@ -183,7 +183,7 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
     drop(ops);
     let model_path = out.join("model.json");
     model.save(&model_path)?;
-    print_summary(&model, &model_path);
+    print_model_summary(&model, &model_path);
 
     println!("\n3. diagnosing and evaluating the test set:");
     let (src, opts) = open_source(&test, false)?;

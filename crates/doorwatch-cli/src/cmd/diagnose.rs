@@ -1,23 +1,18 @@
-//! `doorwatch diagnose`: one diagnosis per operation with a trained model; and the
-//! helpers `train`, `evaluate` and `demo` share (reading with a progress bar, labels,
-//! the torque constant, CSV quoting).
+//! `doorwatch diagnose`: one diagnosis per operation with a trained model.
 
-use super::common::{Format, source_progress};
-use crate::fleet::{self, Job, Tally};
-use anyhow::{Context, bail};
+use super::common::{
+    Format, csv_field, describe_skip, load_model, note_unread, num, open_source, parse_method,
+    report_skipped, with_threads,
+};
+use crate::fleet::{self, Rows, Tally};
+use anyhow::bail;
 use doorwatch::Operation;
-use doorwatch::dataset::{
-    Answer, DatasetError, OnError, ReadOptions, ReadScratch, Source, SourceKind, parse_answers_csv,
-    read_file_into,
-};
-use doorwatch::diagnose::{
-    Diagnosis, DoorModel, Method, MethodOutcome, OperationParams, Scratch, Verdict,
-};
-use indicatif::ProgressBar;
-use rayon::prelude::*;
+use doorwatch::batch::{Event, Job, Sink};
+use doorwatch::dataset::{ReadOptions, Source, SourceKind, Work};
+use doorwatch::diagnose::{Diagnosis, DoorModel, Method, OperationParams, Scratch, Verdict};
 use std::collections::HashMap;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 const LONG_HELP: &str = "\
 Each operation (an opening and a closing stroke) goes through the model's three stages: \
@@ -92,254 +87,22 @@ pub struct Args {
     pub checkpoint: f64,
 }
 
-pub(crate) fn parse_method(s: &str) -> Result<Method, String> {
-    s.parse()
+/// `doorwatch diagnose`'s job: the diagnosis of one operation.
+pub(crate) struct DiagnoseJob<'a> {
+    pub model: &'a DoorModel,
 }
 
-/// Runs `f` on a rayon pool of `threads` threads (the global pool when `None`).
-pub(crate) fn with_threads<T: Send>(
-    threads: Option<usize>,
-    f: impl FnOnce() -> anyhow::Result<T> + Send,
-) -> anyhow::Result<T> {
-    match threads {
-        None => f(),
-        Some(0) => bail!("--threads must be at least 1"),
-        Some(n) => rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build()
-            .context("cannot start the worker threads")?
-            .install(f),
+impl Job for DiagnoseJob<'_> {
+    type Scratch = Scratch;
+    type Output = Diagnosis;
+
+    fn scratch(&self) -> Scratch {
+        Scratch::new()
     }
-}
 
-/// Opens a dataset (folder or JSON Lines) with the read options of `--skip-bad`.
-pub(crate) fn open_source(path: &Path, skip_bad: bool) -> anyhow::Result<(Source, ReadOptions)> {
-    let opts = if skip_bad {
-        ReadOptions::skip()
-    } else {
-        ReadOptions::default()
-    };
-    let source = Source::open(path, &opts)
-        .with_context(|| format!("cannot open dataset {}", path.display()))?;
-    Ok((source, opts))
-}
-
-/// Loads a model, optionally switching its method (which must have been trained).
-pub(crate) fn load_model(path: &Path, method: Option<Method>) -> anyhow::Result<DoorModel> {
-    let mut model = DoorModel::load(path).context("cannot load the model")?;
-    if let Some(m) = method {
-        if !model.methods().contains(&m) {
-            bail!(
-                "{}: the `{m}` method was not trained (the model holds: {})",
-                path.display(),
-                model
-                    .methods()
-                    .iter()
-                    .map(|m| m.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
-        model.set_method(m);
+    fn process(&self, op: &Operation, scratch: &mut Scratch) -> Diagnosis {
+        self.model.diagnose_with(op, scratch)
     }
-    Ok(model)
-}
-
-/// Reads every operation with a progress bar; returns the operations and the
-/// problems of the ones skipped (with `--skip-bad`).
-pub(crate) fn read_all(
-    source: &Source,
-    opts: &ReadOptions,
-    what: &str,
-) -> anyhow::Result<(Vec<Operation>, Vec<String>)> {
-    let pb = source_progress(source, what);
-    let mut ops = Vec::new();
-    let mut problems = Vec::new();
-    let mut batches = source.batches(opts, 256)?;
-    while let Some(b) = batches.next() {
-        let b = b?;
-        for s in &b.skipped {
-            problems.push(format!(
-                "operation {}: {}",
-                s.operation_id.as_deref().unwrap_or("?"),
-                s.error
-            ));
-        }
-        ops.extend(b.operations);
-        pb.set_position(batches.position());
-    }
-    pb.finish_and_clear();
-    Ok((ops, problems))
-}
-
-/// Prints the operations skipped by `--skip-bad` on stderr.
-pub(crate) fn report_skipped(opts: &ReadOptions, problems: &[String]) {
-    if opts.on_error == OnError::Skip && !problems.is_empty() {
-        eprintln!(
-            "skipped {} operation(s) that could not be read:",
-            problems.len()
-        );
-        for p in problems.iter().take(20) {
-            eprintln!("  {p}");
-        }
-        if problems.len() > 20 {
-            eprintln!("  … and {} more", problems.len() - 20);
-        }
-    }
-}
-
-/// The answers: `--answers FILE` if given, else the dataset's `answers.csv` if any.
-pub(crate) fn read_answers(
-    source: &Source,
-    answers: Option<&Path>,
-) -> anyhow::Result<Option<HashMap<String, Answer>>> {
-    let rows = match answers {
-        Some(p) => {
-            let mut buf = Vec::new();
-            read_file_into(p, &mut buf)?;
-            Some(parse_answers_csv(&buf, p, None)?)
-        }
-        None => source.answers()?,
-    };
-    Ok(rows.map(|r| r.into_iter().map(|a| (a.operation_id.clone(), a)).collect()))
-}
-
-/// The torque constant: the option, else the dataset's `dataset.toml`, else `None`.
-pub(crate) fn torque_constant(source: &Source, given: Option<f64>) -> anyhow::Result<Option<f64>> {
-    if let Some(k) = given {
-        if !(k.is_finite() && k > 0.0) {
-            bail!("--torque-constant {k}: expected a positive number (N m/A)");
-        }
-        return Ok(Some(k));
-    }
-    Ok(source.info()?.torque_constant)
-}
-
-/// Quotes a CSV field when needed.
-pub(crate) fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-/// Shortest round-trip text of a float, empty for `None`.
-pub(crate) fn num(v: Option<f64>) -> String {
-    // Rust's `Display` of f64 is the shortest text that reads back to the same bits.
-    v.map(|x| if x == 0.0 { "0".into() } else { format!("{x}") })
-        .unwrap_or_default()
-}
-
-/// One diagnosed operation handed to a [`run_source`] sink.
-pub(crate) struct Item<'a> {
-    /// The diagnosis.
-    pub diagnosis: Diagnosis,
-    /// Every method's answer (with `all`).
-    pub outcomes: Vec<MethodOutcome>,
-    /// The manifest / JSON label.
-    pub label: Option<String>,
-    /// The operation itself when the source keeps it (JSON Lines); folders reuse their
-    /// buffers and give `None` (reload with [`Dataset::load`] if needed).
-    pub op: Option<&'a Operation>,
-}
-
-/// Diagnoses every operation of a source in parallel, in source order, calling `sink`
-/// for each, updating `pb`. Folders are read with reused per-thread buffers (no
-/// allocation per operation); JSON Lines in batches. Returns the problems of the
-/// operations skipped with `--skip-bad` (with `fail`, the first one is an error).
-pub(crate) fn run_source(
-    source: &Source,
-    opts: &ReadOptions,
-    model: &DoorModel,
-    all: bool,
-    pb: &ProgressBar,
-    mut sink: impl FnMut(Item<'_>) -> anyhow::Result<()>,
-) -> anyhow::Result<Vec<String>> {
-    let mut problems = Vec::new();
-    let diagnose = |op: &Operation, s: &mut Scratch| {
-        if all {
-            model.diagnose_all_with(op, s)
-        } else {
-            (model.diagnose_with(op, s), Vec::new())
-        }
-    };
-    if let Some(ds) = source.as_folder() {
-        for sk in ds.skipped() {
-            problems.push(format!(
-                "operation {}: {}",
-                sk.operation_id.as_deref().unwrap_or("?"),
-                sk.error
-            ));
-        }
-        for chunk in ds.entries().chunks(256) {
-            let results: Vec<Result<(Diagnosis, Vec<MethodOutcome>), DatasetError>> = chunk
-                .par_iter()
-                .map_init(
-                    || (ReadScratch::default(), Operation::default(), Scratch::new()),
-                    |(rs, op, s), entry| {
-                        ds.load_into(entry, rs, op)?;
-                        Ok(diagnose(op, s))
-                    },
-                )
-                .collect();
-            for (r, entry) in results.into_iter().zip(chunk) {
-                match r {
-                    Ok((diagnosis, outcomes)) => sink(Item {
-                        diagnosis,
-                        outcomes,
-                        label: entry.label.clone(),
-                        op: None,
-                    })?,
-                    Err(e) if opts.on_error == OnError::Skip => {
-                        problems.push(format!("operation {}: {e}", entry.operation_id));
-                    }
-                    Err(e) => return Err(e.into()),
-                }
-            }
-            pb.inc(chunk.len() as u64);
-        }
-        return Ok(problems);
-    }
-    let mut batches = source.batches(opts, 256)?;
-    while let Some(b) = batches.next() {
-        let b = b?;
-        for sk in &b.skipped {
-            problems.push(format!(
-                "operation {}: {}",
-                sk.operation_id.as_deref().unwrap_or("?"),
-                sk.error
-            ));
-        }
-        let results = diagnose_batch(model, &b.operations, all);
-        for (op, (diagnosis, outcomes)) in b.operations.iter().zip(results) {
-            sink(Item {
-                diagnosis,
-                outcomes,
-                label: op.label.clone(),
-                op: Some(op),
-            })?;
-        }
-        pb.set_position(batches.position());
-    }
-    Ok(problems)
-}
-
-/// Diagnoses a batch in parallel; with `all`, every method's answer too.
-pub(crate) fn diagnose_batch(
-    model: &DoorModel,
-    ops: &[Operation],
-    all: bool,
-) -> Vec<(Diagnosis, Vec<MethodOutcome>)> {
-    ops.par_iter()
-        .map_init(Scratch::new, |s, op| {
-            if all {
-                model.diagnose_all_with(op, s)
-            } else {
-                (model.diagnose_with(op, s), Vec::new())
-            }
-        })
-        .collect()
 }
 
 /// The CSV header of `doorwatch diagnose`.
@@ -433,21 +196,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     with_threads(threads, move || run_inner(args))
 }
 
-/// `doorwatch diagnose` as a fleet job: one row per operation.
-struct DiagnoseJob {
-    model: DoorModel,
+/// The rows of a streaming `doorwatch diagnose` (csv or jsonl): one per operation.
+struct DiagnoseRows<'a> {
+    model: &'a DoorModel,
     format: Format,
     /// A digest of the model file's content, for `--resume`.
     model_digest: u64,
 }
 
-impl Job for DiagnoseJob {
-    type Scratch = Scratch;
-
-    fn scratch(&self) -> Scratch {
-        Scratch::new()
-    }
-
+impl Rows<Diagnosis> for DiagnoseRows<'_> {
     fn header(&self, with_dataset: bool) -> String {
         match self.format {
             Format::Csv => format!(
@@ -459,22 +216,15 @@ impl Job for DiagnoseJob {
         }
     }
 
-    fn process(
-        &self,
-        op: &Operation,
-        dataset: Option<&str>,
-        scratch: &mut Scratch,
-        out: &mut Vec<u8>,
-    ) -> Tally {
-        let d = self.model.diagnose_with(op, scratch);
+    fn write(&self, d: &Diagnosis, dataset: Option<&str>, out: &mut Vec<u8>) -> Tally {
         if self.format == Format::Csv {
             if let Some(ds) = dataset {
                 out.extend_from_slice(csv_field(ds).as_bytes());
                 out.push(b',');
             }
-            out.extend_from_slice(csv_row(&d).as_bytes());
+            out.extend_from_slice(csv_row(d).as_bytes());
         } else {
-            let mut v = serde_json::to_value(&d).unwrap_or_default();
+            let mut v = serde_json::to_value(d).unwrap_or_default();
             if let (Some(ds), Some(m)) = (dataset, v.as_object_mut()) {
                 m.insert("dataset".into(), serde_json::json!(ds));
             }
@@ -504,7 +254,7 @@ fn run_streaming(
     args: &Args,
     source: &Source,
     opts: &ReadOptions,
-    model: DoorModel,
+    model: &DoorModel,
 ) -> anyhow::Result<()> {
     if !matches!(args.format, Format::Csv | Format::Jsonl) {
         bail!(
@@ -518,7 +268,7 @@ fn run_streaming(
             args.checkpoint
         );
     }
-    super::estimate::note_unread(source);
+    note_unread(source);
     // The model's own serialisation (settings, references, limits, rules) and the
     // method chosen: a resumed run must use the same model.
     let model_digest = {
@@ -527,7 +277,7 @@ fn run_streaming(
         model.to_json().hash(&mut h);
         h.finish()
     };
-    let job = DiagnoseJob {
+    let rows = DiagnoseRows {
         model,
         format: args.format,
         model_digest,
@@ -538,7 +288,14 @@ fn run_streaming(
         force: args.force,
         checkpoint: std::time::Duration::from_secs_f64(args.checkpoint),
     };
-    let summary = fleet::run(source, opts, &job, &output, "diagnose")?;
+    let summary = fleet::run(
+        source,
+        opts,
+        &DiagnoseJob { model },
+        &rows,
+        &output,
+        "diagnose",
+    )?;
     fleet::report(&summary, &output, "diagnose");
     if summary.tally.rows == 0 {
         bail!("no operations to diagnose");
@@ -546,11 +303,52 @@ fn run_streaming(
     Ok(())
 }
 
+/// The rows of `doorwatch diagnose` on standard output, in any format, and the counts
+/// of verdicts and classes.
+struct Printed<W> {
+    out: W,
+    format: Format,
+    counts: HashMap<(Verdict, String), usize>,
+    first: bool,
+    problems: Vec<String>,
+}
+
+impl<W: Write> Sink<Work, Diagnosis> for Printed<W> {
+    type Error = anyhow::Error;
+
+    fn unit(&mut self, _: &Work, events: Vec<Event<Diagnosis>>) -> anyhow::Result<()> {
+        for e in events {
+            let d = match e {
+                Event::Output(d) => d,
+                Event::Skipped(s) => {
+                    self.problems.push(describe_skip(None, &s));
+                    continue;
+                }
+            };
+            let out = &mut self.out;
+            match self.format {
+                Format::Csv => writeln!(out, "{}", csv_row(&d))?,
+                Format::Table => writeln!(out, "{}", table_row(&d))?,
+                Format::Jsonl => writeln!(out, "{}", serde_json::to_string(&d)?)?,
+                Format::Json => {
+                    if !self.first {
+                        write!(out, ",")?;
+                    }
+                    write!(out, "\n{}", serde_json::to_string(&d)?)?;
+                }
+            }
+            self.first = false;
+            *self.counts.entry((d.verdict, d.class)).or_default() += 1;
+        }
+        Ok(())
+    }
+}
+
 fn run_inner(args: Args) -> anyhow::Result<()> {
     let model = load_model(&args.model, args.method)?;
     let (source, opts) = open_source(&args.dataset, args.skip_bad)?;
     if args.out.is_some() || matches!(source.kind(), SourceKind::Archive | SourceKind::Parquet) {
-        return run_streaming(&args, &source, &opts, model);
+        return run_streaming(&args, &source, &opts, &model);
     }
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
@@ -560,31 +358,28 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
         Format::Json => write!(out, "[")?,
         Format::Jsonl => {}
     }
-    let pb = source_progress(&source, "diagnose");
-    let mut counts: HashMap<(Verdict, String), usize> = HashMap::new();
-    let mut first = true;
-    let problems = run_source(&source, &opts, &model, false, &pb, |item| {
-        let d = item.diagnosis;
-        *counts.entry((d.verdict, d.class.clone())).or_default() += 1;
-        match args.format {
-            Format::Csv => writeln!(out, "{}", csv_row(&d))?,
-            Format::Table => writeln!(out, "{}", table_row(&d))?,
-            Format::Jsonl => writeln!(out, "{}", serde_json::to_string(&d)?)?,
-            Format::Json => {
-                if !first {
-                    write!(out, ",")?;
-                }
-                write!(out, "\n{}", serde_json::to_string(&d)?)?;
-            }
-        }
-        first = false;
-        Ok(())
-    })?;
+    let mut printed = Printed {
+        out,
+        format: args.format,
+        counts: HashMap::new(),
+        first: true,
+        problems: Vec::new(),
+    };
+    let job = DiagnoseJob { model: &model };
+    let r = fleet::run_plain(&source, &opts, &job, &mut printed, "diagnose");
+    // The rows before an operation that cannot be read are kept.
+    printed.out.flush()?;
+    r?;
+    let Printed {
+        mut out,
+        counts,
+        problems,
+        ..
+    } = printed;
     if args.format == Format::Json {
         writeln!(out, "\n]")?;
     }
     out.flush()?;
-    pb.finish_and_clear();
     report_skipped(&opts, &problems);
     let mut keys: Vec<_> = counts.into_iter().collect();
     keys.sort_by(|a, b| (a.0.0.as_str(), &a.0.1).cmp(&(b.0.0.as_str(), &b.0.1)));

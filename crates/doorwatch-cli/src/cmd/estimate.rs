@@ -1,12 +1,13 @@
 //! `doorwatch estimate`: J, α, β for every stroke (LIF + least squares).
 
-use super::common::{Format, source_progress};
-use crate::fleet::{self, Job, Tally};
+use super::common::{Format, csv_field, describe_skip, note_unread};
+use crate::fleet::{self, Rows, Tally};
 use anyhow::{Context, bail};
 use doorwatch::Operation;
-use doorwatch::dataset::{Direction, OnError, ReadOptions, Source, SourceKind, Truth};
-use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver, StrokeEstimate, Window};
-use rayon::prelude::*;
+use doorwatch::batch::{Event, Job, Sink};
+use doorwatch::dataset::{Direction, OnError, ReadOptions, Source, SourceKind, Truth, Work};
+use doorwatch::estimate::accuracy::{AccuracyRow, EstimatedStroke, accuracy};
+use doorwatch::estimate::{EstimateConfig, Estimator, Scratch, Solver, Window};
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::PathBuf;
@@ -139,29 +140,16 @@ fn parse_solver(s: &str) -> Result<Solver, String> {
     s.parse()
 }
 
-/// One output row.
+/// One output row: a stroke and, with `--truth`, its true values.
 struct Row {
-    operation_id: String,
-    door_id: String,
-    profile_s: f64,
-    direction: Direction,
-    label: Option<String>,
-    result: Result<StrokeEstimate, String>,
+    stroke: EstimatedStroke,
     truth: Option<Truth>,
 }
 
 impl Row {
     /// Relative errors of J/Kt, α/Kt, β/Kt against truth (J/Ke, …).
     fn errors(&self, kt: f64) -> Option<[f64; 3]> {
-        let (Ok(e), Some(t)) = (&self.result, &self.truth) else {
-            return None;
-        };
-        let r = |est: f64, tru: f64| (est / kt) / (tru / t.ke) - 1.0;
-        Some([
-            r(e.params.j, t.j),
-            r(e.params.alpha, t.alpha),
-            r(e.params.beta, t.beta),
-        ])
+        self.stroke.errors(self.truth.as_ref()?, kt)
     }
 }
 
@@ -237,7 +225,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let streaming =
         args.out.is_some() || matches!(source.kind(), SourceKind::Archive | SourceKind::Parquet);
     if streaming {
-        return run_streaming(&args, &source, &opts, estimator, dirs);
+        return run_streaming(&args, &source, &opts, &estimator, &dirs);
     }
     let truth: Option<HashMap<(String, Direction), Truth>> = if args.truth {
         let rows = source.truth()?.with_context(|| {
@@ -254,44 +242,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         None
     };
-    let pb = source_progress(&source, "estimate");
-    let mut rows: Vec<Row> = Vec::new();
-    let mut problems: Vec<String> = Vec::new();
-    let mut batches = source.batches(&opts, 256)?;
-    while let Some(batch) = batches.next() {
-        let batch = batch?;
-        for s in &batch.skipped {
-            problems.push(format!(
-                "operation {}: {}",
-                s.operation_id.as_deref().unwrap_or("?"),
-                s.error
-            ));
-        }
-        let mut out: Vec<Row> = batch
-            .operations
-            .par_iter()
-            .flat_map_iter(|op| dirs.iter().map(move |&d| (op, d)))
-            .map_init(Scratch::new, |scratch, (op, d)| Row {
-                operation_id: op.operation_id.clone(),
-                door_id: op.door_id.clone(),
-                profile_s: op.profile_s,
-                direction: d,
-                label: op.label.clone(),
-                result: estimator
-                    .estimate(op.strokes.get(d), scratch)
-                    .map_err(|e| e.to_string()),
-                truth: None,
-            })
-            .collect();
-        if let Some(t) = &truth {
-            for r in &mut out {
-                r.truth = t.get(&(r.operation_id.clone(), r.direction)).cloned();
-            }
-        }
-        rows.extend(out);
-        pb.set_position(batches.position());
-    }
-    pb.finish_and_clear();
+    let job = EstimateJob {
+        estimator: &estimator,
+        dirs: &dirs,
+    };
+    let mut kept = Kept {
+        rows: Vec::new(),
+        problems: Vec::new(),
+        truth: truth.as_ref(),
+    };
+    fleet::run_plain(&source, &opts, &job, &mut kept, "estimate")?;
+    let Kept { rows, problems, .. } = kept;
     if opts.on_error == OnError::Skip && !problems.is_empty() {
         eprintln!(
             "skipped {} operation(s) that could not be read:",
@@ -309,7 +270,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
-    let failed = rows.iter().filter(|r| r.result.is_err()).count();
+    let failed = rows.iter().filter(|r| r.stroke.result.is_err()).count();
     if failed > 0 && !args.summary {
         eprintln!(
             "{failed} of {} stroke(s) could not be estimated (see the `error` column)",
@@ -319,7 +280,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let kt = cfg.torque_constant;
     let stdout = std::io::stdout();
     let mut w = std::io::BufWriter::new(stdout.lock());
-    let accuracy = truth.as_ref().map(|_| accuracy_table(&rows, kt));
+    let accuracy = truth.as_ref().map(|_| {
+        let with_truth: Vec<(&EstimatedStroke, &Truth)> = rows
+            .iter()
+            .filter_map(|r| Some((&r.stroke, r.truth.as_ref()?)))
+            .collect();
+        accuracy(&with_truth, kt)
+    });
     if args.summary {
         if let Some(acc) = &accuracy {
             write_accuracy(&mut w, acc, args.format, &cfg)?;
@@ -346,20 +313,66 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `doorwatch estimate` as a fleet job: one row per stroke.
-struct EstimateJob {
-    estimator: Estimator,
-    dirs: Vec<Direction>,
-    format: Format,
+/// `doorwatch estimate`'s job: the estimates of an operation's strokes.
+struct EstimateJob<'a> {
+    estimator: &'a Estimator,
+    dirs: &'a [Direction],
 }
 
-impl Job for EstimateJob {
+impl Job for EstimateJob<'_> {
     type Scratch = Scratch;
+    type Output = Vec<EstimatedStroke>;
 
     fn scratch(&self) -> Scratch {
         Scratch::new()
     }
 
+    fn process(&self, op: &Operation, scratch: &mut Scratch) -> Vec<EstimatedStroke> {
+        self.dirs
+            .iter()
+            .map(|&d| {
+                let r = self.estimator.estimate(op.strokes.get(d), scratch);
+                EstimatedStroke::new(op, d, r)
+            })
+            .collect()
+    }
+}
+
+/// The strokes of an in-memory `doorwatch estimate`, with their truth.
+struct Kept<'a> {
+    rows: Vec<Row>,
+    problems: Vec<String>,
+    truth: Option<&'a HashMap<(String, Direction), Truth>>,
+}
+
+impl Sink<Work, Vec<EstimatedStroke>> for Kept<'_> {
+    type Error = anyhow::Error;
+
+    fn unit(&mut self, _: &Work, events: Vec<Event<Vec<EstimatedStroke>>>) -> anyhow::Result<()> {
+        for e in events {
+            match e {
+                Event::Output(strokes) => self.rows.extend(strokes.into_iter().map(|stroke| Row {
+                    truth: self.truth.and_then(|t| {
+                        t.get(&(stroke.operation_id.clone(), stroke.direction))
+                            .cloned()
+                    }),
+                    stroke,
+                })),
+                Event::Skipped(s) => self.problems.push(describe_skip(None, &s)),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The rows of a streaming `doorwatch estimate` (csv or jsonl): one per stroke.
+struct EstimateRows<'a> {
+    estimator: &'a Estimator,
+    dirs: &'a [Direction],
+    format: Format,
+}
+
+impl Rows<Vec<EstimatedStroke>> for EstimateRows<'_> {
     fn header(&self, with_dataset: bool) -> String {
         match self.format {
             Format::Csv => format!(
@@ -371,38 +384,25 @@ impl Job for EstimateJob {
         }
     }
 
-    fn process(
+    fn write(
         &self,
-        op: &Operation,
+        strokes: &Vec<EstimatedStroke>,
         dataset: Option<&str>,
-        scratch: &mut Scratch,
         out: &mut Vec<u8>,
     ) -> Tally {
         let kt = self.estimator.config().torque_constant;
         let mut t = Tally::default();
-        for &d in &self.dirs {
-            let row = Row {
-                operation_id: op.operation_id.clone(),
-                door_id: op.door_id.clone(),
-                profile_s: op.profile_s,
-                direction: d,
-                label: op.label.clone(),
-                result: self
-                    .estimator
-                    .estimate(op.strokes.get(d), scratch)
-                    .map_err(|e| e.to_string()),
-                truth: None,
-            };
+        for s in strokes {
             t.rows += 1;
-            t.failed += u64::from(row.result.is_err());
+            t.failed += u64::from(s.result.is_err());
             if self.format == Format::Csv {
                 if let Some(ds) = dataset {
                     out.extend_from_slice(csv_field(ds).as_bytes());
                     out.push(b',');
                 }
-                out.extend_from_slice(csv_line(&row, kt, false).as_bytes());
+                out.extend_from_slice(csv_line(s, None, kt, false).as_bytes());
             } else {
-                let mut o = row_json(&row, kt, false);
+                let mut o = row_json(s, None, kt, false);
                 if let (Some(ds), Some(m)) = (dataset, o.as_object_mut()) {
                     m.insert("dataset".into(), serde_json::json!(ds));
                 }
@@ -424,35 +424,13 @@ impl Job for EstimateJob {
     }
 }
 
-/// Prints what an archive or a Parquet file holds that is not read.
-pub(crate) fn note_unread(source: &Source) {
-    if let Some(a) = source.as_archive() {
-        let n = a.ignored().len();
-        if n > 0 {
-            let shown: Vec<String> = a
-                .ignored()
-                .iter()
-                .take(5)
-                .map(|p| p.display().to_string())
-                .collect();
-            eprintln!(
-                "note: {n} entr{} of the archive {} not a dataset and not read: {}{}",
-                if n == 1 { "y" } else { "ies" },
-                if n == 1 { "is" } else { "are" },
-                shown.join(", "),
-                if n > 5 { ", …" } else { "" }
-            );
-        }
-    }
-}
-
 /// `estimate` over an archive, a Parquet file, or with `--out`: the fleet runner.
 fn run_streaming(
     args: &Args,
     source: &Source,
     opts: &ReadOptions,
-    estimator: Estimator,
-    dirs: Vec<Direction>,
+    estimator: &Estimator,
+    dirs: &[Direction],
 ) -> anyhow::Result<()> {
     if args.truth {
         bail!(
@@ -473,7 +451,8 @@ fn run_streaming(
         );
     }
     note_unread(source);
-    let job = EstimateJob {
+    let job = EstimateJob { estimator, dirs };
+    let rows = EstimateRows {
         estimator,
         dirs,
         format: args.format,
@@ -484,20 +463,12 @@ fn run_streaming(
         force: args.force,
         checkpoint: std::time::Duration::from_secs_f64(args.checkpoint),
     };
-    let summary = fleet::run(source, opts, &job, &output, "estimate")?;
+    let summary = fleet::run(source, opts, &job, &rows, &output, "estimate")?;
     fleet::report(&summary, &output, "estimate");
     if summary.tally.rows == 0 {
         bail!("no strokes to estimate");
     }
     Ok(())
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
 }
 
 const COLUMNS: [&str; 23] = [
@@ -536,7 +507,12 @@ const TRUTH_COLUMNS: [&str; 7] = [
     "err_beta",
 ];
 
-fn row_json(r: &Row, kt: f64, with_truth: bool) -> serde_json::Value {
+fn row_json(
+    r: &EstimatedStroke,
+    truth: Option<&Truth>,
+    kt: f64,
+    with_truth: bool,
+) -> serde_json::Value {
     let mut o = serde_json::json!({
         "operation_id": r.operation_id,
         "door_id": r.door_id,
@@ -572,17 +548,17 @@ fn row_json(r: &Row, kt: f64, with_truth: bool) -> serde_json::Value {
                 m.insert("error".into(), serde_json::Value::Null);
             }
             Err(msg) => {
-                m.insert("error".into(), serde_json::json!(msg));
+                m.insert("error".into(), serde_json::json!(msg.to_string()));
             }
         }
         if with_truth {
-            if let Some(t) = &r.truth {
+            if let Some(t) = truth {
                 m.insert("J_true".into(), serde_json::json!(t.j));
                 m.insert("alpha_true".into(), serde_json::json!(t.alpha));
                 m.insert("beta_true".into(), serde_json::json!(t.beta));
                 m.insert("Ke_true".into(), serde_json::json!(t.ke));
             }
-            if let Some(e) = r.errors(kt) {
+            if let Some(e) = truth.and_then(|t| r.errors(t, kt)) {
                 m.insert("err_J".into(), serde_json::json!(e[0]));
                 m.insert("err_alpha".into(), serde_json::json!(e[1]));
                 m.insert("err_beta".into(), serde_json::json!(e[2]));
@@ -593,7 +569,7 @@ fn row_json(r: &Row, kt: f64, with_truth: bool) -> serde_json::Value {
 }
 
 /// One CSV line of `r` (without the line end).
-fn csv_line(r: &Row, kt: f64, with_truth: bool) -> String {
+fn csv_line(r: &EstimatedStroke, truth: Option<&Truth>, kt: f64, with_truth: bool) -> String {
     let mut f: Vec<String> = vec![
         csv_field(&r.operation_id),
         csv_field(&r.door_id),
@@ -626,15 +602,15 @@ fn csv_line(r: &Row, kt: f64, with_truth: bool) -> String {
         }
         Err(msg) => {
             f.extend(std::iter::repeat_n(String::new(), 17));
-            f.push(csv_field(msg));
+            f.push(csv_field(&msg.to_string()));
         }
     }
     if with_truth {
-        match &r.truth {
+        match truth {
             Some(t) => f.extend([t.j, t.alpha, t.beta, t.ke].map(|v| v.to_string())),
             None => f.extend(std::iter::repeat_n(String::new(), 4)),
         }
-        match r.errors(kt) {
+        match truth.and_then(|t| r.errors(t, kt)) {
             Some(e) => f.extend(e.map(|v| v.to_string())),
             None => f.extend(std::iter::repeat_n(String::new(), 3)),
         }
@@ -659,7 +635,11 @@ fn write_rows(
             }
             writeln!(w, "{}", header.join(","))?;
             for r in rows {
-                writeln!(w, "{}", csv_line(r, kt, with_truth))?;
+                writeln!(
+                    w,
+                    "{}",
+                    csv_line(&r.stroke, r.truth.as_ref(), kt, with_truth)
+                )?;
             }
         }
         Format::Table => {
@@ -683,12 +663,13 @@ fn write_rows(
             }
             writeln!(w)?;
             for r in rows {
+                let s = &r.stroke;
                 write!(
                     w,
                     "{:<12} {:<9} {:>4} {:<5} ",
-                    r.operation_id, r.door_id, r.profile_s, r.direction
+                    s.operation_id, s.door_id, s.profile_s, s.direction
                 )?;
-                match &r.result {
+                match &s.result {
                     Ok(e) => {
                         let d = &e.diagnostics;
                         write!(
@@ -716,10 +697,10 @@ fn write_rows(
                 }
                 writeln!(w)?;
             }
-            let failed = rows.iter().filter(|r| r.result.is_err()).count();
+            let failed = rows.iter().filter(|r| r.stroke.result.is_err()).count();
             let unid = rows
                 .iter()
-                .filter(|r| matches!(&r.result, Ok(e) if !e.diagnostics.identifiable))
+                .filter(|r| matches!(&r.stroke.result, Ok(e) if !e.diagnostics.identifiable))
                 .count();
             writeln!(
                 w,
@@ -735,8 +716,10 @@ fn write_rows(
             )?;
         }
         Format::Json | Format::Jsonl => {
-            let objs: Vec<serde_json::Value> =
-                rows.iter().map(|r| row_json(r, kt, with_truth)).collect();
+            let objs: Vec<serde_json::Value> = rows
+                .iter()
+                .map(|r| row_json(&r.stroke, r.truth.as_ref(), kt, with_truth))
+                .collect();
             if format == Format::Json {
                 let doc = serde_json::json!({
                     "config": cfg,
@@ -752,94 +735,6 @@ fn write_rows(
         }
     }
     Ok(())
-}
-
-/// One line of the accuracy table.
-#[derive(Debug, serde::Serialize)]
-struct AccuracyRow {
-    direction: String,
-    sample_period_s: Option<f64>,
-    strokes: usize,
-    estimated: usize,
-    failed: usize,
-    unidentifiable: usize,
-    median_err_j: f64,
-    median_err_alpha: f64,
-    median_err_beta: f64,
-    p90_err_j: f64,
-    p90_err_alpha: f64,
-    p90_err_beta: f64,
-}
-
-/// `q`-quantile of sorted values (linear interpolation, numpy's default); NaN if empty.
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let pos = q * (sorted.len() - 1) as f64;
-    let lo = pos.floor() as usize;
-    let hi = pos.ceil() as usize;
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
-}
-
-fn accuracy_table(rows: &[Row], kt: f64) -> Vec<AccuracyRow> {
-    // Group by direction and sample period (to the nearest microsecond).
-    let mut groups: Vec<(String, Option<i64>)> = Vec::new();
-    let key_of = |r: &Row| {
-        let ts = match &r.result {
-            Ok(e) => Some((e.diagnostics.sample_period_s * 1e6).round() as i64),
-            Err(_) => None,
-        };
-        (r.direction.to_string(), ts)
-    };
-    for r in rows.iter().filter(|r| r.truth.is_some()) {
-        let k = key_of(r);
-        if !groups.contains(&k) {
-            groups.push(k);
-        }
-    }
-    groups.sort();
-    let mut out = Vec::new();
-    let mut summarise = |name: String, ts: Option<f64>, members: Vec<&Row>| {
-        let mut e: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-        for r in &members {
-            if let Some(er) = r.errors(kt) {
-                for (v, x) in e.iter_mut().zip(er) {
-                    v.push(x.abs());
-                }
-            }
-        }
-        for v in e.iter_mut() {
-            v.sort_by(f64::total_cmp);
-        }
-        out.push(AccuracyRow {
-            direction: name,
-            sample_period_s: ts,
-            strokes: members.len(),
-            estimated: members.iter().filter(|r| r.result.is_ok()).count(),
-            failed: members.iter().filter(|r| r.result.is_err()).count(),
-            unidentifiable: members
-                .iter()
-                .filter(|r| matches!(&r.result, Ok(x) if !x.diagnostics.identifiable))
-                .count(),
-            median_err_j: quantile(&e[0], 0.5),
-            median_err_alpha: quantile(&e[1], 0.5),
-            median_err_beta: quantile(&e[2], 0.5),
-            p90_err_j: quantile(&e[0], 0.9),
-            p90_err_alpha: quantile(&e[1], 0.9),
-            p90_err_beta: quantile(&e[2], 0.9),
-        });
-    };
-    for (dir, ts) in &groups {
-        let members: Vec<&Row> = rows
-            .iter()
-            .filter(|r| r.truth.is_some() && key_of(r) == (dir.clone(), *ts))
-            .collect();
-        summarise(dir.clone(), ts.map(|t| t as f64 * 1e-6), members);
-    }
-    let all: Vec<&Row> = rows.iter().filter(|r| r.truth.is_some()).collect();
-    summarise("all".into(), None, all);
-    out
 }
 
 fn period_label(ts: Option<f64>) -> String {

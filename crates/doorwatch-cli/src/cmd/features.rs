@@ -1,6 +1,6 @@
 //! `doorwatch features`: power-change-rate angle features per stroke.
 
-use super::common::{Format, source_progress};
+use super::common::{Format, csv_field, source_progress};
 use anyhow::{Context, bail};
 use doorwatch::dataset::{Direction, OnError, ReadOptions, Source};
 use doorwatch::identify::features::RateForm;
@@ -283,12 +283,4 @@ fn write_rows(
         }
     }
     w.flush()
-}
-
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
 }

@@ -1,13 +1,12 @@
 //! `doorwatch train`: a diagnosis model from a labelled dataset.
 
-use super::common::progress;
-use super::diagnose::{
-    open_source, parse_method, read_all, read_answers, report_skipped, torque_constant,
-    with_threads,
+use super::common::{
+    open_source, parse_method, print_model_summary, progress, read_all, read_answers,
+    report_skipped, torque_constant, with_threads,
 };
 use anyhow::{Context, bail};
 use doorwatch::detect::{AlarmRule, Components};
-use doorwatch::diagnose::{DoorModel, Method, PaperStrokes, ReferenceMode, TrainConfig};
+use doorwatch::diagnose::{Method, PaperStrokes, ReferenceMode, TrainConfig};
 use std::path::PathBuf;
 
 const LONG_HELP: &str = "\
@@ -200,100 +199,6 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
     model
         .save(out)
         .with_context(|| format!("cannot write the model to {}", out.display()))?;
-    print_summary(&model, out);
+    print_model_summary(&model, out);
     Ok(())
-}
-
-/// Prints what a trained model holds (stdout).
-pub(crate) fn print_summary(model: &DoorModel, out: &std::path::Path) {
-    let t = model.training();
-    let used: usize = t.classes.iter().map(|c| c.1).sum();
-    println!(
-        "trained on {used} of {} operation(s) ({} unlabelled, {} skipped): {}",
-        t.operations,
-        t.unlabelled,
-        t.skipped.len(),
-        t.classes
-            .iter()
-            .map(|(c, n)| format!("{c} {n}"))
-            .collect::<Vec<_>>()
-            .join(", ")
-    );
-    for s in t.skipped.iter().take(10) {
-        println!("  skipped {}: {}", s.operation_id, s.reason);
-    }
-    if t.skipped.len() > 10 {
-        println!("  … and {} more skipped", t.skipped.len() - 10);
-    }
-    let settings = model.reference().trained_settings();
-    println!(
-        "  torque constant {} N m/A; healthy reference {}",
-        model.torque_constant(),
-        if settings.is_empty() {
-            "pooled over every setting".to_string()
-        } else {
-            format!(
-                "per setting: {} s",
-                settings
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        }
-    );
-    let pca = model.pca();
-    let lim = pca.limits();
-    println!(
-        "  PCA: {} of 6 components, α = {}, rule {}; limits SPE {:.3}, T² {:.3}, φ {:.3}",
-        pca.components(),
-        pca.config().alpha,
-        pca.rule(),
-        lim.spe,
-        lim.t2,
-        lim.phi
-    );
-    println!(
-        "  classes: {}; identification methods: {} (diagnoses use `{}`)",
-        model.classes().join(", "),
-        model
-            .methods()
-            .iter()
-            .map(|m| m.as_str())
-            .collect::<Vec<_>>()
-            .join(", "),
-        model.method()
-    );
-    if let Some(c) = model.signature_classifier() {
-        println!(
-            "  signature: {} features, rejection d² > {:.1}; classes {}",
-            c.features().len(),
-            c.threshold(),
-            c.classes()
-                .iter()
-                .map(|k| format!("{} ({} ops)", k.name, k.operations))
-                .collect::<Vec<_>>()
-                .join(", ")
-        );
-    }
-    if let Some(p) = model.paper() {
-        println!(
-            "  paper: {} rough-set rules over {} attributes from {} fault operations{}",
-            p.identifier.classifier.rules.len(),
-            p.attributes.len(),
-            p.operations,
-            if p.greedy_fallback {
-                " (greedy reduct)"
-            } else {
-                ""
-            }
-        );
-    }
-    for n in t.notes.iter().take(10) {
-        println!("  note: {n}");
-    }
-    if t.notes.len() > 10 {
-        println!("  … and {} more notes", t.notes.len() - 10);
-    }
-    println!("wrote {}", out.display());
 }

@@ -84,6 +84,7 @@
 //! - `end_zone = 0.01` keeps the creep phase (a second speed level, which separates `α`
 //!   from `β`) while leaving out locks and seals near the closed end.
 
+pub mod accuracy;
 mod config;
 mod estimator;
 mod rls;

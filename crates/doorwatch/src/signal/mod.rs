@@ -1,5 +1,6 @@
-//! Shared numerical kernels: the linear integral filter ([`lif`]) and natural cubic
-//! splines ([`spline`]).
+//! Shared numerical kernels: the linear integral filter ([`lif`]), natural cubic
+//! splines ([`spline`]) and quantiles of samples ([`quantile`]).
 
 pub mod lif;
+pub mod quantile;
 pub mod spline;
