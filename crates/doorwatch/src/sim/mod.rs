@@ -30,6 +30,7 @@
 
 mod config;
 mod design;
+mod documented;
 mod fault;
 mod plan;
 mod profile;
