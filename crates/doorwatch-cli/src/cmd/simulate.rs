@@ -2,10 +2,10 @@
 
 use anyhow::{Context, bail};
 use doorwatch::sim::{
-    PlanOptions, SimConfig, Simulator, door_ids, parse_duration, parse_mix, parse_severity,
-    write_dataset,
+    DatasetSummary, FleetEventKind, FleetPlan, PlanOptions, SimConfig, SimError, Simulator,
+    door_ids, parse_duration, parse_mix, parse_severity, write_dataset, write_fleet_dataset,
 };
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// What `doorwatch simulate --help` shows after the options.
@@ -28,7 +28,25 @@ Examples:
   doorwatch simulate --out fine -n 40 --sample-period 256us --encoder-lines 2500 --no-noise
   doorwatch simulate --out mixed -n 300 --doors 8 --severity 0.3..1 \\
       --mix normal=2,roller=1,nut=1,lubrication=1,obstruction=1,motor=1
-  doorwatch simulate --print-config > door.toml     (edit, then --config door.toml)";
+  doorwatch simulate --print-config > door.toml     (edit, then --config door.toml)
+
+Fleet histories (--fleet; settings: the [fleet] section of --print-config):
+  trains x doors_per_train doors (default 4 x 6 = 24, ids T01-D1 .. T04-D6), each with
+  healthy factors on J, alpha, beta drawn once per door (lognormal, mean 1, sd 5 %,
+  20 %, 20 %), operated over 60 days from 2026-01-05T00:00:00Z, 4 times per door and day
+  at random times within 05:00-24:00 (a real door makes ~300 operations a day: this is a
+  thinned history). One ambient temperature for the fleet: seasonal mean (-1 C in late
+  January, 19 C in July), daily cycle +-6 C coldest at 05:00, AR(1) weather sd 3 C,
+  within -10..+30 C. Friction follows it: alpha(T) = alpha exp(0.0112 (20 - T)),
+  beta(T) = beta exp(0.00194 (20 - T)) (+40 % and +6 % at -10 C); J does not. A third of
+  the doors develop a fault (roller, nut in turn) after at least 30 operations: severity
+  1/g, 2/g, .., 1 over g = 20..60 operations, 15 more operations at 1, then a repair
+  event, healthy again; a quarter of the healthy doors get one routine maintenance.
+  Also written: started_at and ambient_c in the manifest (--no-ambient: no ambient_c),
+  events.csv (the maintenance events). Operations are in time order, ids <door>-<n>.
+  doorwatch simulate --fleet --out fleet --seed 1
+  doorwatch simulate --fleet --out small --trains 1 --doors-per-train 3 --days 15 \\
+      --ops-per-day 6 --no-ambient";
 
 /// Arguments of `doorwatch simulate`.
 #[derive(Debug, clap::Args)]
@@ -123,6 +141,33 @@ pub struct Args {
     #[arg(long)]
     grouped: bool,
 
+    /// Simulate a fleet history (trains x doors over days, ambient temperature, growing
+    /// faults, maintenance events; see below and the [fleet] config section) instead of
+    /// a plan of --operations.
+    #[arg(long, conflicts_with_all = ["operations", "mix", "faults", "severity", "doors", "door_prefix", "profiles", "grouped"])]
+    fleet: bool,
+
+    /// Number of trains of the fleet. Overrides fleet.trains (default 4).
+    #[arg(long, value_name = "N", requires = "fleet")]
+    trains: Option<u32>,
+
+    /// Doors per train. Overrides fleet.doors_per_train (default 6).
+    #[arg(long, value_name = "N", requires = "fleet")]
+    doors_per_train: Option<u32>,
+
+    /// Days of history. Overrides fleet.days (default 60).
+    #[arg(long, value_name = "N", requires = "fleet")]
+    days: Option<u32>,
+
+    /// Operations per door and day. Overrides fleet.operations_per_day (default 4).
+    #[arg(long, value_name = "N", requires = "fleet")]
+    ops_per_day: Option<u32>,
+
+    /// Leave ambient_c out of the manifest (the temperature still acts on the friction).
+    /// Sets fleet.write_ambient = false.
+    #[arg(long, requires = "fleet")]
+    no_ambient: bool,
+
     /// Worker threads (default: all cores). 1 simulates serially.
     #[arg(long, value_name = "N")]
     threads: Option<usize>,
@@ -158,6 +203,22 @@ fn build_config(a: &Args) -> anyhow::Result<SimConfig> {
     }
     if let Some(x) = a.voltage_noise {
         cfg.sensors.voltage_noise_v = x;
+    }
+    let fleet = &mut cfg.fleet;
+    if let Some(n) = a.trains {
+        fleet.trains = n;
+    }
+    if let Some(n) = a.doors_per_train {
+        fleet.doors_per_train = n;
+    }
+    if let Some(n) = a.days {
+        fleet.days = n;
+    }
+    if let Some(n) = a.ops_per_day {
+        fleet.operations_per_day = n;
+    }
+    if a.no_ambient {
+        fleet.write_ambient = false;
     }
     let origin = if a.config.is_some() {
         "in --config or the options"
@@ -227,6 +288,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let Some(out) = a.out.clone() else {
         bail!("--out DIR is required");
     };
+    if a.fleet {
+        return run_fleet(&a, cfg, &out);
+    }
     let plan = build_plan(&a)?;
     let specs = plan.build().context("cannot plan the operations")?;
     let sim = Simulator::new(cfg).context("invalid simulator configuration")?;
@@ -235,40 +299,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         doorwatch::sim::Profile::new(&sim.config().edcu, sim.config().door.stroke_m, *p)
             .with_context(|| format!("--profiles: {p}"))?;
     }
-    if out.join("manifest.csv").exists() {
-        bail!(
-            "{} already holds a dataset (manifest.csv); choose a new folder",
-            out.display()
-        );
-    }
-    let threads = a.threads.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("cannot start worker threads")?;
-    let parallel = pool.current_num_threads() > 1;
-    let pb = super::common::progress(specs.len() as u64, "simulating");
-    let started = Instant::now();
-    let summary = pool.install(|| {
-        write_dataset(&sim, &specs, plan.seed, &out, parallel, &|n| {
-            pb.set_position(n as u64)
-        })
-    });
-    pb.finish_and_clear();
-    let summary =
-        summary.with_context(|| format!("cannot write the dataset to {}", out.display()))?;
-    let secs = started.elapsed().as_secs_f64();
-    let cfg = sim.config();
-    println!(
-        "wrote {} operations ({} strokes, {} samples) to {} in {:.1} s ({:.0} strokes/s, {} threads)",
-        summary.operations,
-        summary.strokes,
-        summary.samples,
-        out.display(),
-        secs,
-        summary.strokes as f64 / secs.max(1e-9),
-        pool.current_num_threads()
-    );
+    let summary = simulate_into(&a, &out, specs.len(), |parallel, progress| {
+        write_dataset(&sim, &specs, plan.seed, &out, parallel, progress)
+    })?;
     let labels: Vec<String> = summary
         .labels
         .iter()
@@ -299,6 +332,65 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             String::new()
         }
     );
+    print_sampling(&sim, &summary);
+    let cfg = sim.config();
+    if cfg.variation.spread > 0.0 {
+        println!(
+            "  spread:   healthy J, alpha, beta uniform in [{}, {}] x nominal",
+            1.0 - cfg.variation.spread,
+            1.0 + cfg.variation.spread
+        );
+    }
+    println!(
+        "  files:    manifest.csv, strokes/, truth.csv, answers.csv, dataset.toml (torque_constant {} N m/A)",
+        sim.nominal().ke
+    );
+    Ok(())
+}
+
+/// Refuses a folder that holds a dataset, runs `write` (with `parallel` and a progress
+/// callback) on a pool of `--threads`, and prints the first summary line.
+fn simulate_into(
+    a: &Args,
+    out: &Path,
+    operations: usize,
+    write: impl FnOnce(bool, &(dyn Fn(usize) + Sync)) -> Result<DatasetSummary, SimError> + Send,
+) -> anyhow::Result<DatasetSummary> {
+    if out.join("manifest.csv").exists() {
+        bail!(
+            "{} already holds a dataset (manifest.csv); choose a new folder",
+            out.display()
+        );
+    }
+    let threads = a.threads.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start worker threads")?;
+    let parallel = pool.current_num_threads() > 1;
+    let pb = super::common::progress(operations as u64, "simulating");
+    let started = Instant::now();
+    let summary = pool.install(|| write(parallel, &|n| pb.set_position(n as u64)));
+    pb.finish_and_clear();
+    let summary =
+        summary.with_context(|| format!("cannot write the dataset to {}", out.display()))?;
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "wrote {} operations ({} strokes, {} samples) to {} in {:.1} s ({:.0} strokes/s, {} threads)",
+        summary.operations,
+        summary.strokes,
+        summary.samples,
+        out.display(),
+        secs,
+        summary.strokes as f64 / secs.max(1e-9),
+        pool.current_num_threads()
+    );
+    Ok(summary)
+}
+
+/// The sampling line and the timeout warning of the summary.
+fn print_sampling(sim: &Simulator, summary: &DatasetSummary) {
+    let cfg = sim.config();
     println!(
         "  sampling: {}, {} encoder lines, current noise {} A, voltage noise {} V; strokes {:.2}–{:.2} s",
         fmt_duration(cfg.sensors.sample_period_s),
@@ -314,13 +406,71 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             summary.timeouts
         );
     }
-    if cfg.variation.spread > 0.0 {
+}
+
+/// `doorwatch simulate --fleet`.
+fn run_fleet(a: &Args, cfg: SimConfig, out: &Path) -> anyhow::Result<()> {
+    let plan = FleetPlan::build(&cfg, a.seed).context("cannot plan the fleet history")?;
+    let sim = Simulator::new(cfg).context("invalid simulator configuration")?;
+    let summary = simulate_into(a, out, plan.operations.len(), |parallel, progress| {
+        write_fleet_dataset(&sim, &plan, out, parallel, progress)
+    })?;
+    let f = &sim.config().fleet;
+    let doors = &plan.doors;
+    println!(
+        "  doors:    {} ({} trains x {}, {} .. {}), {} operations each",
+        doors.len(),
+        f.trains,
+        f.doors_per_train,
+        doors.first().map_or("", |d| d.door_id.as_str()),
+        doors.last().map_or("", |d| d.door_id.as_str()),
+        f.operations_per_door()
+    );
+    if let Some([first, last]) = plan.time_span() {
         println!(
-            "  spread:   healthy J, alpha, beta uniform in [{}, {}] x nominal",
-            1.0 - cfg.variation.spread,
-            1.0 + cfg.variation.spread
+            "  time:     {first} .. {last} ({} days, {} operations per door and day)",
+            f.days, f.operations_per_day
         );
     }
+    let [tlo, thi] = plan.temperature_range();
+    println!("  ambient:  {tlo:.1} .. {thi:.1} °C at the operations");
+    let labels: Vec<String> = summary
+        .labels
+        .iter()
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    println!("  labels:   {}", labels.join(", "));
+    let faulty: Vec<_> = doors
+        .iter()
+        .enumerate()
+        .filter_map(|(k, d)| Some((k, d, d.fault?)))
+        .collect();
+    println!("  faulty:   {} doors", faulty.len());
+    for (k, d, x) in faulty {
+        let at = plan.door_operation(k, x.onset).map_or_else(
+            || "after the history".to_string(),
+            |o| o.started_at.to_string(),
+        );
+        println!(
+            "            {} {} from operation {} ({at}), growth {} operations, repaired after operation {}",
+            d.door_id,
+            x.kind,
+            x.onset + 1,
+            x.growth_ops,
+            x.last() + 1
+        );
+    }
+    let repairs = plan
+        .events
+        .iter()
+        .filter(|e| matches!(e.kind, FleetEventKind::Repair(_)))
+        .count();
+    println!(
+        "  events:   {} repairs, {} routine maintenance",
+        repairs,
+        plan.events.len() - repairs
+    );
+    print_sampling(&sim, &summary);
     println!(
         "  files:    manifest.csv, strokes/, truth.csv, answers.csv, dataset.toml (torque_constant {} N m/A)",
         sim.nominal().ke

@@ -7,6 +7,7 @@
 //! simulate --print-config`, `docs/door.toml`).
 
 use super::SimError;
+use super::fleet_config::FleetConfig;
 use serde::{Deserialize, Serialize};
 
 /// The whole simulator configuration.
@@ -27,6 +28,8 @@ pub struct SimConfig {
     pub faults: FaultsConfig,
     /// Numerical integration.
     pub solver: SolverConfig,
+    /// Doors in a fleet (`doorwatch simulate --fleet`; unused otherwise).
+    pub fleet: FleetConfig,
 }
 
 /// Mechanical design of a bi-parting door driven by one motor through a gearbox and a
@@ -692,6 +695,6 @@ impl SimConfig {
         range("faults.motor.torque_loss", f.motor.torque_loss, 0.0, 0.9)?;
 
         range("solver.max_step_s", self.solver.max_step_s, 1e-6, 1e-3)?;
-        Ok(())
+        self.fleet.check(e.profile_range_s)
     }
 }

@@ -31,6 +31,8 @@ impl SimConfig {
         let s = &self.sensors;
         let v = &self.variation;
         let f = &self.faults;
+        let fl = &self.fleet;
+        let a = &fl.ambient;
         vec![
             (
                 "door",
@@ -440,6 +442,173 @@ impl SimConfig {
                     self.solver.max_step_s,
                     "largest internal step, s (a divisor of the control period)",
                 )],
+            ),
+            (
+                "fleet",
+                "Fleet histories (doorwatch simulate --fleet; unused otherwise): trains x doors_per_train\n\
+                 doors (ids T01-D1 ...), each with healthy factors on J, alpha, beta drawn once per door\n\
+                 (lognormal, mean 1, relative sd door_*_sd; both directions), operated\n\
+                 operations_per_day times a day (a real door: ~300; this is a thinned history) at\n\
+                 random times within the service hours (one per equal slot), under one ambient\n\
+                 temperature series ([fleet.ambient]). round(faulty_fraction x doors) doors develop\n\
+                 a fault (kinds in turn): onset at a random operation after onset_after_ops, severity\n\
+                 1/g, 2/g, ..., 1 over g operations (g uniform in growth_ops), 1 for\n\
+                 maintenance_after_ops more operations, then a repair event and healthy again.",
+                vec![
+                    key(
+                        "trains",
+                        i64::from(fl.trains),
+                        "number of trains (T01, T02, ...)",
+                    ),
+                    key(
+                        "doors_per_train",
+                        i64::from(fl.doors_per_train),
+                        "doors per train (D1 ... Dn)",
+                    ),
+                    key(
+                        "start",
+                        fl.start.as_str(),
+                        "start of the history, RFC 3339; day k begins k days later",
+                    ),
+                    key("days", i64::from(fl.days), "length of the history, days"),
+                    key(
+                        "operations_per_day",
+                        i64::from(fl.operations_per_day),
+                        "operations per door and day (a real door: ~300)",
+                    ),
+                    key(
+                        "service_hours",
+                        arr(&fl.service_hours),
+                        "[from, to], hours after the start of each day",
+                    ),
+                    key(
+                        "profiles",
+                        arr(&fl.profiles),
+                        "open/close time settings, s; door k uses entry k mod len",
+                    ),
+                    key(
+                        "door_j_sd",
+                        fl.door_j_sd,
+                        "relative sd of the door-to-door factor on J",
+                    ),
+                    key(
+                        "door_alpha_sd",
+                        fl.door_alpha_sd,
+                        "relative sd of the door-to-door factor on alpha",
+                    ),
+                    key(
+                        "door_beta_sd",
+                        fl.door_beta_sd,
+                        "relative sd of the door-to-door factor on beta",
+                    ),
+                    key(
+                        "faulty_fraction",
+                        fl.faulty_fraction,
+                        "fraction of the doors that develop a fault",
+                    ),
+                    key(
+                        "fault_kinds",
+                        toml::Value::Array(
+                            fl.fault_kinds
+                                .iter()
+                                .map(|k| toml::Value::String(k.label().into()))
+                                .collect(),
+                        ),
+                        "kinds of fault, given in turn to the faulty doors",
+                    ),
+                    key(
+                        "onset_after_ops",
+                        i64::from(fl.onset_after_ops),
+                        "a fault starts after at least this many healthy operations",
+                    ),
+                    key(
+                        "growth_ops",
+                        toml::Value::Array(
+                            fl.growth_ops
+                                .iter()
+                                .map(|g| toml::Value::Integer(i64::from(*g)))
+                                .collect(),
+                        ),
+                        "[min, max] operations over which the severity rises 0 -> 1",
+                    ),
+                    key(
+                        "maintenance_after_ops",
+                        i64::from(fl.maintenance_after_ops),
+                        "operations at severity 1 before the repair",
+                    ),
+                    key(
+                        "routine_maintenance_fraction",
+                        fl.routine_maintenance_fraction,
+                        "fraction of the healthy doors with one routine maintenance event",
+                    ),
+                    key(
+                        "write_ambient",
+                        fl.write_ambient,
+                        "write ambient_c to the manifest (false: --no-ambient)",
+                    ),
+                ],
+            ),
+            (
+                "fleet.ambient",
+                "Ambient temperature, one series for the fleet, clipped to [min_c, max_c]:\n\
+                 \x20 T(t) = m(t) - A cos(2 pi (h - coldest_hour)/24) + w(t)\n\
+                 \x20 m(t) = (W + S)/2 - (S - W)/2 cos(2 pi (day_of_year - coldest_day)/365.25)\n\
+                 \x20 w: daily AR(1), w_d = phi w_(d-1) + sd sqrt(1 - phi^2) z_d, linear within a day\n\
+                 (h: hours after the start of the day). Friction follows the temperature at the start\n\
+                 of each operation (ambient_c, rounded to 0.1 C); J does not:\n\
+                 \x20 alpha(T) = alpha exp(alpha_per_c (reference_c - T))\n\
+                 \x20 beta(T)  = beta exp(beta_per_c (reference_c - T))\n\
+                 The defaults give alpha +40 % and beta +6 % at -10 C.",
+                vec![
+                    key(
+                        "winter_mean_c",
+                        a.winter_mean_c,
+                        "seasonal mean W on the coldest day, C",
+                    ),
+                    key(
+                        "summer_mean_c",
+                        a.summer_mean_c,
+                        "seasonal mean S half a year later, C",
+                    ),
+                    key(
+                        "coldest_day",
+                        a.coldest_day,
+                        "day of the year (1 = 1 January) of the coldest mean",
+                    ),
+                    key(
+                        "daily_amplitude_c",
+                        a.daily_amplitude_c,
+                        "amplitude A of the daily cycle, C",
+                    ),
+                    key("coldest_hour", a.coldest_hour, "hour of the daily minimum"),
+                    key(
+                        "weather_sd_c",
+                        a.weather_sd_c,
+                        "standard deviation of the day-to-day weather, C",
+                    ),
+                    key(
+                        "weather_correlation",
+                        a.weather_correlation,
+                        "day-to-day correlation phi of the weather",
+                    ),
+                    key("min_c", a.min_c, "lowest temperature, C"),
+                    key("max_c", a.max_c, "highest temperature, C"),
+                    key(
+                        "reference_c",
+                        a.reference_c,
+                        "temperature of the healthy parameters, C",
+                    ),
+                    key(
+                        "alpha_per_c",
+                        a.alpha_per_c,
+                        "k_alpha: rise of alpha per C below the reference, 1/C",
+                    ),
+                    key(
+                        "beta_per_c",
+                        a.beta_per_c,
+                        "k_beta: rise of beta per C below the reference, 1/C",
+                    ),
+                ],
             ),
         ]
     }

@@ -25,21 +25,32 @@
 //!   `p_healthy·(1 + s (r − 1))` with Table 4's ratios `r`, plus their signatures.
 //!
 //! Use: [`Simulator::new`]`(config)?.`[`simulate_operation`](Simulator::simulate_operation)
-//! for one operation, [`PlanOptions::build`] and [`write_dataset`] for a dataset. The
-//! same seed gives the same bytes, serial or parallel. See `docs/simulator.md`.
+//! for one operation, [`PlanOptions::build`] and [`write_dataset`] for a dataset,
+//! [`FleetPlan::build`] and [`write_fleet_dataset`] for a fleet history (doors with their
+//! own factors, ambient temperature, growing faults, maintenance events). The same seed
+//! gives the same bytes, serial or parallel. See `docs/simulator.md`.
 
+mod ambient;
 mod config;
 mod design;
 mod documented;
 mod fault;
+mod fleet;
+mod fleet_config;
 mod plan;
 mod profile;
 mod simulator;
 mod stroke;
 
+pub use ambient::{Ambient, friction_factors};
 pub use config::*;
 pub use design::{MechParams, Referred};
 pub use fault::{Class, Fault, FaultKind};
+pub use fleet::{
+    DoorFault, FleetDoor, FleetEvent, FleetEventKind, FleetOperation, FleetPlan, fleet_door_ids,
+    write_fleet_dataset,
+};
+pub use fleet_config::{AmbientConfig, FleetConfig};
 pub use plan::{
     DatasetSummary, PlanOptions, door_ids, parse_duration, parse_mix, parse_severity, write_dataset,
 };

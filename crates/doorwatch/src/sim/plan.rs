@@ -317,6 +317,39 @@ pub fn write_dataset(
     }
     let mut writer = DatasetWriter::create(dir)?;
     writer.write_info(&sim.dataset_info())?;
+    let summary = write_operations(
+        &mut writer,
+        specs.len(),
+        &|k| sim.simulate_operation_counted(&specs[k], operation_seed(seed, k as u64)),
+        parallel,
+        progress,
+    )?;
+    writer.finish()?;
+    Ok(summary)
+}
+
+/// One simulated operation: the operation, its truth (open, close), its answer and the
+/// number of strokes that ran into the EDCU's timeout.
+pub(super) type Simulated = Result<
+    (
+        crate::dataset::Operation,
+        [crate::dataset::Truth; 2],
+        crate::dataset::Answer,
+        usize,
+    ),
+    SimError,
+>;
+
+/// Writes operations `0..n` (`simulate(k)` gives operation `k`) to `writer` in order;
+/// with `parallel`, batch `b + 1` is simulated on the rayon pool while batch `b` is
+/// written, so the bytes do not depend on the number of threads.
+pub(super) fn write_operations(
+    writer: &mut DatasetWriter,
+    n: usize,
+    simulate: &(dyn Fn(usize) -> Simulated + Sync),
+    parallel: bool,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<DatasetSummary, SimError> {
     let mut summary = DatasetSummary {
         stroke_duration_s: [f64::INFINITY, 0.0],
         ..DatasetSummary::default()
@@ -326,24 +359,11 @@ pub fn write_dataset(
     } else {
         1
     };
-    type Simulated = Result<
-        (
-            crate::dataset::Operation,
-            [crate::dataset::Truth; 2],
-            crate::dataset::Answer,
-            usize,
-        ),
-        SimError,
-    >;
-    let compute = |b: usize, chunk: &[OperationSpec]| -> Vec<Simulated> {
-        let base = b * batch;
-        let run = |(j, spec): (usize, &OperationSpec)| {
-            sim.simulate_operation_counted(spec, operation_seed(seed, (base + j) as u64))
-        };
+    let compute = |range: std::ops::Range<usize>| -> Vec<Simulated> {
         if parallel {
-            chunk.par_iter().enumerate().map(run).collect()
+            range.into_par_iter().map(simulate).collect()
         } else {
-            chunk.iter().enumerate().map(run).collect()
+            range.map(simulate).collect()
         }
     };
     let mut done = 0usize;
@@ -374,20 +394,22 @@ pub fn write_dataset(
     };
     // Pipelined: batch b + 1 is simulated while batch b is written (in order).
     let mut pending: Option<Vec<Simulated>> = None;
-    for (b, chunk) in specs.chunks(batch).enumerate() {
+    let mut from = 0usize;
+    while from < n {
+        let to = n.min(from + batch);
         let previous = pending.take();
         let (written, next) = if parallel {
-            rayon::join(|| previous.map_or(Ok(()), &mut write), || compute(b, chunk))
+            rayon::join(|| previous.map_or(Ok(()), &mut write), || compute(from..to))
         } else {
-            (previous.map_or(Ok(()), &mut write), compute(b, chunk))
+            (previous.map_or(Ok(()), &mut write), compute(from..to))
         };
         written?;
         pending = Some(next);
+        from = to;
     }
     if let Some(last) = pending {
         write(last)?;
     }
-    writer.finish()?;
     if summary.strokes == 0 {
         summary.stroke_duration_s = [0.0, 0.0];
     }

@@ -56,7 +56,8 @@ pub fn operation_seed(master: u64, index: u64) -> u64 {
     mix64(mix64(master) ^ mix64(index.wrapping_add(0x6F70_6572)))
 }
 
-fn door_seed(door_id: &str) -> u64 {
+/// A 64-bit key of a door id (FNV-1a, mixed): the door's fixed properties come from it.
+pub(super) fn door_seed(door_id: &str) -> u64 {
     // FNV-1a, then mixed.
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in door_id.bytes() {
@@ -130,7 +131,8 @@ impl Simulator {
         spec: &OperationSpec,
         seed: u64,
     ) -> Result<(Operation, [Truth; 2], Answer), SimError> {
-        self.run(spec, seed, None).map(|(op, t, a, _)| (op, t, a))
+        self.run(spec, seed, &[1.0; 6], None)
+            .map(|(op, t, a, _)| (op, t, a))
     }
 
     /// As [`simulate_operation`](Self::simulate_operation), also counting the strokes
@@ -140,7 +142,26 @@ impl Simulator {
         spec: &OperationSpec,
         seed: u64,
     ) -> Result<(Operation, [Truth; 2], Answer, usize), SimError> {
-        self.run(spec, seed, None)
+        self.run(spec, seed, &[1.0; 6], None)
+    }
+
+    /// As [`simulate_operation_counted`](Self::simulate_operation_counted), with the
+    /// healthy parameters also multiplied by `scale` (Table 2 order; a fleet's door and
+    /// temperature factors).
+    pub fn simulate_operation_scaled(
+        &self,
+        spec: &OperationSpec,
+        seed: u64,
+        scale: &[f64; 6],
+    ) -> Result<(Operation, [Truth; 2], Answer, usize), SimError> {
+        for (k, f) in scale.iter().enumerate() {
+            if !(f.is_finite() && *f > 0.0) {
+                return Err(SimError::Spec {
+                    message: format!("parameter scale {} ({f}) must be a positive number", k + 1),
+                });
+            }
+        }
+        self.run(spec, seed, scale, None)
     }
 
     /// As [`simulate_operation`](Self::simulate_operation), with the noise-free signals
@@ -151,7 +172,7 @@ impl Simulator {
         seed: u64,
     ) -> Result<(Operation, [Truth; 2], Answer, [StrokeDetail; 2]), SimError> {
         let mut det = [StrokeDetail::default(), StrokeDetail::default()];
-        let (op, truth, answer, _) = self.run(spec, seed, Some(&mut det))?;
+        let (op, truth, answer, _) = self.run(spec, seed, &[1.0; 6], Some(&mut det))?;
         Ok((op, truth, answer, det))
     }
 
@@ -159,6 +180,7 @@ impl Simulator {
         &self,
         spec: &OperationSpec,
         seed: u64,
+        scale: &[f64; 6],
         mut detail: Option<&mut [StrokeDetail; 2]>,
     ) -> Result<(Operation, [Truth; 2], Answer, usize), SimError> {
         if spec.operation_id.is_empty() || spec.door_id.is_empty() {
@@ -235,9 +257,17 @@ impl Simulator {
             let b = table2_base(d);
             let base = nom.get(d);
             let params = MechParams {
-                j: base.j * door_factor[b] * op_factor[b] * fault_factor[b],
-                alpha: base.alpha * door_factor[b + 1] * op_factor[b + 1] * fault_factor[b + 1],
-                beta: base.beta * door_factor[b + 2] * op_factor[b + 2] * fault_factor[b + 2],
+                j: base.j * door_factor[b] * op_factor[b] * fault_factor[b] * scale[b],
+                alpha: base.alpha
+                    * door_factor[b + 1]
+                    * op_factor[b + 1]
+                    * fault_factor[b + 1]
+                    * scale[b + 1],
+                beta: base.beta
+                    * door_factor[b + 2]
+                    * op_factor[b + 2]
+                    * fault_factor[b + 2]
+                    * scale[b + 2],
             };
             let eta = match d {
                 Direction::Open => cfg.door.screw_efficiency_open,
