@@ -325,3 +325,65 @@ fn simulate_output_matches_truth_independently() {
     assert!(median_err(&v, "alpha") < 0.06, "{}", v["summary"]);
     assert!(median_err(&v, "beta") < 0.01, "{}", v["summary"]);
 }
+
+#[test]
+fn a_small_fleet_is_simulated_summarised_and_inspected() {
+    let tmp = TempDir::new("sim-fleet");
+    let config = tmp.join("fleet.toml");
+    std::fs::write(
+        &config,
+        "[fleet]\nonset_after_ops = 1\ngrowth_ops = [2, 2]\nmaintenance_after_ops = 1\nfaulty_fraction = 0.5\n",
+    )
+    .unwrap();
+    let run = |name: &str, threads: &str| {
+        let out = tmp.join(name);
+        let r = doorwatch([
+            "simulate",
+            "--fleet",
+            "--out",
+            out.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+            "--trains",
+            "1",
+            "--doors-per-train",
+            "2",
+            "--days",
+            "2",
+            "--ops-per-day",
+            "3",
+            "--threads",
+            threads,
+        ])
+        .success()
+        .stdout_has("wrote 12 operations (24 strokes")
+        .stdout_has("doors:    2 (1 trains x 2, T01-D1 .. T01-D2), 6 operations each")
+        .stdout_has("faulty:   1 doors")
+        .stdout_has("growth 2 operations")
+        .stdout_has("events:   1 repairs, 0 routine maintenance");
+        (r.stdout(), folder_bytes(&out))
+    };
+    let (stdout, serial) = run("a", "1");
+    let (_, parallel) = run("b", "2");
+    assert!(serial == parallel, "serial and parallel fleet runs differ");
+    assert!(stdout.contains("ambient:"), "{stdout}");
+    let answers = read(&tmp.join("a/answers.csv"));
+    let faulty: Vec<&str> = answers
+        .lines()
+        .filter(|l| !l.contains(",normal,"))
+        .collect();
+    // The header and one door's 0.5, 1 (growth 2), 1 (one more); then repaired.
+    assert_eq!(faulty.len(), 1 + 3, "{answers}");
+    doorwatch(["inspect", tmp.join("a").to_str().unwrap()])
+        .success()
+        .stdout_has("12");
+    doorwatch([
+        "simulate",
+        "--out",
+        tmp.join("c").to_str().unwrap(),
+        "--trains",
+        "2",
+    ])
+    .failure()
+    .stderr_has("--fleet");
+}

@@ -87,4 +87,6 @@ pub enum SimError {
 }
 
 #[cfg(test)]
+mod fleet_tests;
+#[cfg(test)]
 mod tests;
