@@ -10,7 +10,7 @@ use super::fault::{Fault, FaultKind};
 use super::fleet_config::FleetConfig;
 use super::plan::{DatasetSummary, write_operations};
 use super::simulator::{OperationSpec, Simulator, door_seed, mix64, operation_seed};
-use crate::dataset::DatasetWriter;
+use crate::dataset::{DatasetWriter, Event, EventKind, write_events_csv};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -370,8 +370,10 @@ pub fn write_fleet_dataset(
     writer.write_info(&sim.dataset_info())?;
     let simulate = |k: usize| {
         let o = &plan.operations[k];
-        let (op, truth, answer, timeouts) =
+        let (mut op, truth, answer, timeouts) =
             sim.simulate_operation_scaled(&o.spec, o.seed, &o.scale)?;
+        op.started_at = Some(o.started_at);
+        op.ambient_c = plan.write_ambient.then_some(o.ambient_c);
         Ok((op, truth, answer, timeouts))
     };
     let summary = write_operations(
@@ -382,5 +384,22 @@ pub fn write_fleet_dataset(
         progress,
     )?;
     writer.finish()?;
+    if !plan.events.is_empty() {
+        let events: Vec<Event> = plan
+            .events
+            .iter()
+            .map(|e| Event {
+                door_id: e.door_id.clone(),
+                at: e.at,
+                kind: if e.is_replacement() {
+                    EventKind::Replacement
+                } else {
+                    EventKind::Maintenance
+                },
+                note: Some(e.note()),
+            })
+            .collect();
+        write_events_csv(dir.join("events.csv"), &events)?;
+    }
     Ok(summary)
 }
