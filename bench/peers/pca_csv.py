@@ -6,9 +6,12 @@ l = 2, limits at 0.99: Jackson–Mudholkar δ², F-distribution τ²), score the
 (pandas.to_csv): the work of `doorwatch pca fit` + `doorwatch pca score --format csv
 --faults-only` (which also writes every contribution of those rows).
 
-Prints one JSON line: the median over --repeat runs of wall and on-CPU time (thread) of
-read + score + write (fit excluded, as doorwatch's fit is a separate command), of the
-read alone, and the fault count.
+Prints one JSON line: the median over --repeat runs of wall and on-CPU time of read +
+score + write (fit excluded, as doorwatch's fit is a separate command), of the read
+alone, and the fault count. The on-CPU time is the process's (`time.process_time`, all
+threads): pandas 3 parses the CSV in a worker thread (one at a time: wall ≈ CPU), so the
+calling thread's time (`time.thread_time`, used here before) left out almost all of the
+read — about 0.01 s of its ~0.5 s.
 
     OPENBLAS_NUM_THREADS=1 python pca_csv.py TRAIN.csv TEST.csv OUT.csv [--repeat 5]
 """
@@ -49,9 +52,9 @@ def main():
     walls, cpus, reads = [], [], []
     faults = 0
     for _ in range(a.repeat):
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = time.perf_counter(), time.process_time()
         T = pd.read_csv(a.test, engine="c", dtype=np.float64).to_numpy()
-        reads.append(time.thread_time() - c0)
+        reads.append(time.process_time() - c0)
         Z = (T - mean) / std
         S = pca.transform(Z)
         t2s = np.sum(S**2 / lam, axis=1)
@@ -63,7 +66,7 @@ def main():
         pd.DataFrame({"row": k + 1, "spe": spe[k], "t2": t2s[k], "phi": phi[k]}).to_csv(
             a.out, index=False)
         walls.append(time.perf_counter() - t0)
-        cpus.append(time.thread_time() - c0)
+        cpus.append(time.process_time() - c0)
         faults = int(fault.sum())
     print(json.dumps(dict(rows=int(T.shape[0]), wall_s=float(np.median(walls)),
                           cpu_s=float(np.median(cpus)), read_cpu_s=float(np.median(reads)),

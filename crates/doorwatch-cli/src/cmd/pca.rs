@@ -2,6 +2,7 @@
 
 use super::common::{Format, progress};
 use anyhow::{Context, bail};
+use doorwatch::dataset::{Table, TableFile};
 use doorwatch::detect::{
     AlarmRule, Components, PcaConfig, PcaModel, Persistence, PersistenceFilter, SpeLimit, T2Limit,
     ZeroVariance,
@@ -143,195 +144,19 @@ pub fn run(c: Command) -> anyhow::Result<()> {
 
 // ------------------------------------------------------------------ the CSV table
 
-/// A parsed CSV table: header names and the raw cells of the selected columns.
-struct Table {
-    header: Vec<String>,
-    /// 1-based line number of each data row.
-    lines: Vec<usize>,
-    /// Numeric cells of the `numeric` columns, row-major.
-    values: Vec<f64>,
-    /// Text cells of the `text` columns, row-major.
-    texts: Vec<String>,
-}
-
-fn cell_err(path: &Path, line: usize, col: usize, msg: impl std::fmt::Display) -> anyhow::Error {
-    anyhow::anyhow!("{}:{line}:{col}: {msg}", path.display())
-}
-
-fn shown(s: &str) -> String {
-    let t: String = s.chars().take(40).collect();
-    if s.chars().count() > 40 {
-        format!("`{t}…`")
-    } else {
-        format!("`{t}`")
-    }
-}
-
-/// The lines of `text` with their 1-based numbers, without the `\n` and a final `\r`
-/// (`str::split('\n')` compares every match through `memcmp`: slow on big tables).
-fn split_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
-    let mut rest = Some(text);
-    let mut number = 0;
-    std::iter::from_fn(move || {
-        let r = rest?;
-        let (line, next) = match memchr::memchr(b'\n', r.as_bytes()) {
-            Some(p) => (&r[..p], Some(&r[p + 1..])),
-            None => (r, None),
-        };
-        rest = next;
-        number += 1;
-        Some((number, line.strip_suffix('\r').unwrap_or(line)))
-    })
-}
-
-fn header_fields(line: &str) -> Vec<String> {
-    line.split(',')
-        .map(|f| {
-            let f = f.trim();
-            f.strip_prefix('"')
-                .and_then(|g| g.strip_suffix('"'))
-                .unwrap_or(f)
-                .to_string()
-        })
-        .collect()
-}
-
-/// Reads `path`; `numeric(header)` gives the column indices to parse as numbers (in the
-/// order wanted), `text(header)` the columns kept as text.
+/// Reads the table at `path` (the library's table reader); `select(file)` gives the
+/// column indices to parse as numbers (in the order wanted) and those kept as text.
 fn read_table(
     path: &Path,
-    select: impl FnOnce(&[String]) -> anyhow::Result<(Vec<usize>, Vec<usize>)>,
+    select: impl FnOnce(&TableFile) -> anyhow::Result<(Vec<usize>, Vec<usize>)>,
 ) -> anyhow::Result<(Table, Vec<usize>, Vec<usize>)> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
-    let text = std::str::from_utf8(bytes).map_err(|e| {
-        let line = 1 + bytes[..e.valid_up_to()]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count();
-        cell_err(path, line, 1, "invalid UTF-8: the table must be UTF-8 text")
-    })?;
-    let mut lines = split_lines(text);
-    let (_, head) = lines.next().unwrap_or((1, ""));
-    if head.trim().is_empty() {
-        bail!(
-            "{}:1:1: empty header; expected a header row of column names",
-            path.display()
-        );
-    }
-    let header = header_fields(head);
-    for (i, h) in header.iter().enumerate() {
-        if h.is_empty() {
-            return Err(cell_err(path, 1, i + 1, "empty column name in the header"));
-        }
-        if let Some(j) = header[..i].iter().position(|x| x == h) {
-            return Err(cell_err(
-                path,
-                1,
-                i + 1,
-                format!("column name `{h}` repeats column {}", j + 1),
-            ));
-        }
-    }
-    let (numeric, textual) = select(&header).with_context(|| format!("{}", path.display()))?;
-    let width = header.len();
-    let mut t = Table {
-        header,
-        lines: Vec::new(),
-        values: Vec::new(),
-        texts: Vec::new(),
-    };
-    // Where each column's cell goes: `Some((true, k))` the k-th numeric value of the
-    // row, `Some((false, k))` the k-th text, `None` ignored.
-    let mut role: Vec<Option<(bool, usize)>> = vec![None; width];
-    for (k, &c) in numeric.iter().enumerate() {
-        role[c] = Some((true, k));
-    }
-    for (k, &c) in textual.iter().enumerate() {
-        role[c] = Some((false, k));
-    }
-    let mut row_values = vec![0.0f64; numeric.len()];
-    let mut row_texts = vec![""; textual.len()];
-    let body_len = (text.len() - head.len()) as u64;
-    let pb = progress(body_len, "reading");
-    let mut done_bytes = 0u64;
-    // A blank line is an error unless only blank lines follow it (the final newline).
-    let mut blank: Option<usize> = None;
-    for (k, (ln, l)) in lines.enumerate() {
-        done_bytes += l.len() as u64 + 1;
-        if k % 65536 == 0 {
-            pb.set_position(done_bytes);
-        }
-        if l.trim().is_empty() {
-            blank.get_or_insert(ln);
-            continue;
-        }
-        if let Some(b) = blank {
-            return Err(cell_err(
-                path,
-                b,
-                1,
-                format!("empty line; expected {width} comma-separated fields"),
-            ));
-        }
-        let mut col = 0;
-        let bytes = l.as_bytes();
-        let mut start = 0;
-        loop {
-            // `,` is ASCII, so byte positions of commas are char boundaries.
-            let end = memchr::memchr(b',', &bytes[start..]).map_or(bytes.len(), |p| start + p);
-            let raw = &l[start..end];
-            if col == width {
-                let n = l.split(',').count();
-                return Err(cell_err(
-                    path,
-                    ln,
-                    width + 1,
-                    format!("{n} fields, the header has {width}"),
-                ));
-            }
-            match role[col] {
-                Some((true, slot)) => {
-                    let raw = raw.trim();
-                    match fast_float2::parse::<f64, _>(raw) {
-                        Ok(v) if v.is_finite() => row_values[slot] = v,
-                        _ => {
-                            let name = &t.header[col];
-                            let msg = if raw.is_empty() {
-                                format!("`{name}`: empty cell; expected a finite number")
-                            } else {
-                                format!("`{name}`: expected a finite number, found {}", shown(raw))
-                            };
-                            return Err(cell_err(path, ln, col + 1, msg));
-                        }
-                    }
-                }
-                Some((false, slot)) => row_texts[slot] = raw.trim(),
-                None => {}
-            }
-            col += 1;
-            if end == bytes.len() {
-                break;
-            }
-            start = end + 1;
-        }
-        if col != width {
-            return Err(cell_err(
-                path,
-                ln,
-                col + 1,
-                format!("{col} fields, the header has {width}"),
-            ));
-        }
-        t.values.extend_from_slice(&row_values);
-        t.texts.extend(row_texts.iter().map(|s| s.to_string()));
-        t.lines.push(ln);
-    }
+    let file = TableFile::parse(&bytes, path)?;
+    let (numeric, textual) = select(&file).with_context(|| format!("{}", path.display()))?;
+    let pb = progress(file.body_len() as u64, "reading");
+    let table = file.read(&numeric, &textual, &mut |done| pb.set_position(done))?;
     pb.finish_and_clear();
-    if t.lines.is_empty() {
-        bail!("{}: no data rows after the header", path.display());
-    }
-    Ok((t, numeric, textual))
+    Ok((table, numeric, textual))
 }
 
 fn note_ignored(path: &Path, header: &[String], used: &[usize]) {
@@ -373,14 +198,15 @@ fn config_of(a: &FitArgs) -> anyhow::Result<PcaConfig> {
 fn fit(a: FitArgs) -> anyhow::Result<()> {
     let cfg = config_of(&a)?;
     let wanted = a.columns.clone();
-    let (table, numeric, _) = read_table(&a.train, |header| {
+    let (table, numeric, _) = read_table(&a.train, |file| {
+        let header = file.header();
         let cols = match &wanted {
             None => (0..header.len()).collect(),
             Some(list) => {
                 let mut cols = Vec::new();
                 for name in list {
                     let name = name.trim();
-                    let c = header.iter().position(|h| h == name).with_context(|| {
+                    let c = file.column(name).with_context(|| {
                         format!(
                             "--columns: no column `{name}` in the header ({})",
                             header.join(", ")
@@ -613,7 +439,8 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
     let model = load_model(&a.model)?;
     let vars = model.input_variables().to_vec();
     let (id_col, door_col) = (a.id_column.clone(), a.door_column.clone());
-    let (table, numeric, textual) = read_table(&a.test, |header| {
+    let (table, numeric, textual) = read_table(&a.test, |file| {
+        let header = file.header();
         let missing: Vec<&str> = vars
             .iter()
             .filter(|v| !header.contains(v))
@@ -627,14 +454,11 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
                 header.join(", ")
             );
         }
-        let numeric: Vec<usize> = vars
-            .iter()
-            .filter_map(|v| header.iter().position(|h| h == v))
-            .collect();
+        let numeric: Vec<usize> = vars.iter().filter_map(|v| file.column(v)).collect();
         let mut textual = Vec::new();
         for (flag, name) in [("--id-column", &id_col), ("--door-column", &door_col)] {
             if let Some(n) = name {
-                let c = header.iter().position(|h| h == n).with_context(|| {
+                let c = file.column(n).with_context(|| {
                     format!(
                         "{flag}: no column `{n}` in the header ({})",
                         header.join(", ")

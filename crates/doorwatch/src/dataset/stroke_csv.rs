@@ -16,7 +16,7 @@
 //! made on the way at a cost of a few comparisons per row; when one fails, a cold path
 //! works out the exact line, column and offending text.
 
-use super::decimal;
+use super::table::blocks::{Field, classify};
 use super::text::{BOM, check_header, parse_err, shown};
 use super::{DatasetError, Operation, STROKE_HEADER, Stroke, io_err};
 use std::io::Read;
@@ -181,7 +181,7 @@ fn general_row(
 /// gives bit masks of its commas and newlines, points, minus signs and of the bytes that
 /// may appear at all; bit operations on those masks find the four fields, check that each
 /// is a plain decimal `-?d{1,8}(.d{1,16})?` of at most 19 digits, and locate its point,
-/// and [`decimal::mantissa`] / [`decimal::to_f64`] convert it exactly. No field waits on
+/// and [`Field::value`] converts it exactly. No field waits on
 /// the length of the one before, so the processor overlaps them. Returns the values and
 /// the offset of the next row, or `None` when the row is anything else (another number
 /// form, longer than 64 bytes, among the last 64 bytes of the file, or wrong) — then the
@@ -226,166 +226,18 @@ fn fast_row(b: &[u8], body_start: usize, pos: usize) -> Option<([f64; 4], usize)
     if !(f[0].ok & f[1].ok & f[2].ok & f[3].ok) {
         return None;
     }
+    // The eight bytes ending at row offset `at` (window offset `at + 16`).
+    let word = |at: usize| {
+        let i = at.wrapping_add(8).min(72);
+        u64::from_le_bytes(win[i..i + 8].try_into().unwrap_or([0; 8]))
+    };
     let vals = [
-        f[0].value(win, false)?,
-        f[1].value(win, false)?,
-        f[2].value(win, false)?,
-        f[3].value(win, true)?,
+        f[0].value(word, false)?,
+        f[1].value(word, false)?,
+        f[2].value(word, false)?,
+        f[3].value(word, true)?,
     ];
     Some((vals, pos + c3 + 1))
-}
-
-/// One field of a row on the fast path: `[s, e)` in the window's row coordinates.
-#[derive(Clone, Copy)]
-struct Field {
-    ok: bool,
-    neg: bool,
-    /// End of the integer digits (exclusive).
-    int_end: usize,
-    int_len: usize,
-    end: usize,
-    frac_len: usize,
-}
-
-impl Field {
-    /// Reads the shape of the field `[s, e)` from the masks: an optional minus at `s`, at
-    /// most one point with at least one digit on each side, 1–8 integer and at most 16
-    /// fraction digits, 19 in all (every other byte is already known to be a digit).
-    #[inline(always)]
-    fn new(m: &Classes, s: usize, e: usize) -> Field {
-        let neg = (m.minus >> s) & 1 == 1;
-        let q = s + usize::from(neg);
-        let bits = ((1u64 << e) - 1) & !((1u64 << q) - 1);
-        let dots = m.dots & bits;
-        let has_dot = dots != 0;
-        let dot = dots.trailing_zeros() as usize;
-        let int_len = if has_dot { dot - q } else { e - q };
-        let frac_len = if has_dot { e - dot - 1 } else { 0 };
-        let ok = (dots & dots.wrapping_sub(1) == 0)
-            & (1..=8).contains(&int_len)
-            & (frac_len <= 16)
-            & (!has_dot | (frac_len >= 1))
-            & (int_len + frac_len <= 19);
-        Field {
-            ok,
-            neg,
-            int_end: q + int_len,
-            int_len,
-            end: e,
-            frac_len,
-        }
-    }
-
-    /// The field's value, exact; `None` in the rare case left to the general reader.
-    /// `flat` converts with [`decimal::to_f64_flat`] instead of [`decimal::to_f64`]: for
-    /// the angle column, whose 16- and 17-digit values alternate at random.
-    #[inline(always)]
-    fn value(self, win: &[u8; 80], flat: bool) -> Option<f64> {
-        let w = self.mantissa(win);
-        let v = if flat {
-            decimal::to_f64_flat(w, self.frac_len)?
-        } else {
-            decimal::to_f64(w, self.frac_len)?
-        };
-        Some(if self.neg { -v } else { v })
-    }
-
-    /// The digits as an integer, from three eight-byte words of the window.
-    #[inline(always)]
-    fn mantissa(self, win: &[u8; 80]) -> u64 {
-        // The eight bytes ending at row offset `at` (window offset `at + 16`).
-        let word = |at: usize| {
-            let i = at.wrapping_add(8).min(72);
-            u64::from_le_bytes(win[i..i + 8].try_into().unwrap_or([0; 8]))
-        };
-        decimal::mantissa(
-            word(self.int_end),
-            self.int_len,
-            word(self.end.wrapping_sub(8)),
-            word(self.end),
-            self.frac_len,
-        )
-    }
-}
-
-/// Bit masks over a 64-byte window (bit `i` for byte `i`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-struct Classes {
-    /// `,` or `\n`.
-    seps: u64,
-    /// `\n`.
-    newlines: u64,
-    /// `.`.
-    dots: u64,
-    /// `-`.
-    minus: u64,
-    /// A digit, `,`, `\n`, `.` or `-`.
-    allowed: u64,
-}
-
-/// Classifies the bytes of a 64-byte window.
-#[inline(always)]
-fn classify(w: &[u8; 64]) -> Classes {
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    {
-        classify_sse2(w)
-    }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-    {
-        classify_scalar(w)
-    }
-}
-
-/// [`classify`] with SSE2 (part of every x86-64 processor): per 16 bytes, five compares
-/// and a digit test (`b − '0' ≤ 9` unsigned, as `min(b − '0', 9) = b − '0'`).
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[inline(always)]
-fn classify_sse2(w: &[u8; 64]) -> Classes {
-    use std::arch::x86_64::{
-        _mm_cmpeq_epi8, _mm_loadu_si128, _mm_min_epu8, _mm_movemask_epi8, _mm_or_si128,
-        _mm_set1_epi8, _mm_sub_epi8,
-    };
-    let mut c = Classes::default();
-    // SAFETY: SSE2 is enabled (the cfg above), and `w` is 64 bytes long, so the 16 bytes
-    // at 16·k (k < 4) are inside it; the load has no alignment requirement.
-    unsafe {
-        let splat = |x: u8| _mm_set1_epi8(x as i8);
-        let (comma, newline, point, minus) = (splat(b','), splat(b'\n'), splat(b'.'), splat(b'-'));
-        let (zero, nine) = (splat(b'0'), splat(9));
-        let bits = |v| u64::from(_mm_movemask_epi8(v) as u16);
-        for k in 0..4 {
-            let v = _mm_loadu_si128(w.as_ptr().add(16 * k).cast());
-            let nl = _mm_cmpeq_epi8(v, newline);
-            let sep = _mm_or_si128(_mm_cmpeq_epi8(v, comma), nl);
-            let dot = _mm_cmpeq_epi8(v, point);
-            let neg = _mm_cmpeq_epi8(v, minus);
-            let d = _mm_sub_epi8(v, zero);
-            let digit = _mm_cmpeq_epi8(_mm_min_epu8(d, nine), d);
-            let allowed = _mm_or_si128(_mm_or_si128(digit, sep), _mm_or_si128(dot, neg));
-            let sh = 16 * k;
-            c.seps |= bits(sep) << sh;
-            c.newlines |= bits(nl) << sh;
-            c.dots |= bits(dot) << sh;
-            c.minus |= bits(neg) << sh;
-            c.allowed |= bits(allowed) << sh;
-        }
-    }
-    c
-}
-
-/// [`classify`] one byte at a time (other architectures; the reference in tests).
-#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
-fn classify_scalar(w: &[u8; 64]) -> Classes {
-    let mut c = Classes::default();
-    for (i, &x) in w.iter().enumerate() {
-        let bit = |y: bool| u64::from(y) << i;
-        c.seps |= bit(x == b',' || x == b'\n');
-        c.newlines |= bit(x == b'\n');
-        c.dots |= bit(x == b'.');
-        c.minus |= bit(x == b'-');
-        c.allowed |= bit(x.is_ascii_digit() || matches!(x, b',' | b'\n' | b'.' | b'-'));
-    }
-    c
 }
 
 #[cold]
@@ -766,23 +618,6 @@ mod tests {
                 let want: Vec<u64> = want.iter().map(|v| v.to_bits()).collect();
                 assert_eq!(got, want);
             }
-        }
-    }
-
-    #[test]
-    fn classify_matches_the_scalar_reference() {
-        let mut g = Mix(9);
-        const BYTES: &[u8] = b"0123456789,.-\n\r+eE x;\"/:\xff\xfa\x2f\x3a\x00";
-        for _ in 0..20_000 {
-            let mut w = [0u8; 64];
-            for x in &mut w {
-                *x = if g.next().is_multiple_of(8) {
-                    g.next() as u8
-                } else {
-                    BYTES[(g.next() % BYTES.len() as u64) as usize]
-                };
-            }
-            assert_eq!(classify(&w), classify_scalar(&w));
         }
     }
 

@@ -3,9 +3,11 @@
 //!
 //! The rules: UTF-8, an optional UTF-8 byte-order mark, lines ended by `\n` or `\r\n`
 //! (the last line may lack its ending), no empty lines, fields separated by `,`, no
-//! quoting (a field may not hold a comma, a quote or a line break).
+//! quoting (a field may not hold a comma, a quote or a line break). Lines are split by
+//! the table reader's record decoder ([`split_lines`]).
 
 use super::DatasetError;
+use super::table::lines::split_lines;
 use std::path::Path;
 
 /// The UTF-8 byte-order mark.
@@ -88,16 +90,9 @@ pub(crate) fn records<'a>(
     }
     let n_fields = header.split(',').count();
     let mut out = Vec::new();
-    let mut rest = text;
-    let mut line = 0usize;
-    while !rest.is_empty() {
-        line += 1;
-        let (raw, next) = match rest.find('\n') {
-            Some(p) => (&rest[..p], &rest[p + 1..]),
-            None => (rest, ""),
-        };
-        rest = next;
-        let content = raw.strip_suffix('\r').unwrap_or(raw);
+    let mut lines = 0usize;
+    for (line, content) in split_lines(text) {
+        lines = line;
         if let Some(p) = content.find('\r') {
             let column = 1 + content[..p].matches(',').count();
             let e = parse_err(
@@ -147,7 +142,7 @@ pub(crate) fn records<'a>(
             fields: content.split(',').collect(),
         }));
     }
-    if line == 0 {
+    if lines == 0 {
         return Err(parse_err(
             path,
             1,

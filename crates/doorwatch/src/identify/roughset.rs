@@ -48,6 +48,7 @@
 //! the lowest label. When no rule matches the answer is `unknown`, never a guess.
 
 use super::IdentifyError;
+use crate::dataset::{split_lines, split_quoted};
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
@@ -230,7 +231,7 @@ impl DecisionTable {
     /// a condition attribute. Fields may be quoted (`"…"`, `""` for a quote); surrounding
     /// spaces are trimmed. Empty lines are an error (nothing is silently skipped).
     pub fn from_csv(text: &str, decision: &str, id: Option<&str>) -> Result<Self, IdentifyError> {
-        let mut lines = text.lines().enumerate().peekable();
+        let mut lines = split_lines(text);
         let (_, header_line) = lines.next().ok_or_else(|| IdentifyError::Parse {
             line: 1,
             column: 1,
@@ -279,8 +280,7 @@ impl DecisionTable {
         let mut rows = Vec::new();
         let mut decisions = Vec::new();
         let mut names = Vec::new();
-        for (k, line) in lines {
-            let lineno = k + 1;
+        for (lineno, line) in lines {
             if line.trim().is_empty() {
                 return Err(IdentifyError::Parse {
                     line: lineno,
@@ -885,67 +885,14 @@ fn rule_json(
     })
 }
 
-/// Splits one CSV line (RFC 4180 quoting, no embedded newlines), trimming fields.
+/// Splits one CSV line with the table reader's quoted-record rules, as an
+/// [`IdentifyError::Parse`] on `lineno` when it is malformed.
 fn split_csv(line: &str, lineno: usize) -> Result<Vec<String>, IdentifyError> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut chars = line.trim_end_matches('\r').chars().peekable();
-    let mut quoted = false;
-    let mut was_quoted = false;
-    loop {
-        match chars.next() {
-            None => {
-                if quoted {
-                    return Err(IdentifyError::Parse {
-                        line: lineno,
-                        column: out.len() + 1,
-                        message: "unterminated quoted field".into(),
-                    });
-                }
-                out.push(if was_quoted {
-                    cur.clone()
-                } else {
-                    cur.trim().to_string()
-                });
-                return Ok(out);
-            }
-            Some('"') if quoted => {
-                if chars.peek() == Some(&'"') {
-                    chars.next();
-                    cur.push('"');
-                } else {
-                    quoted = false;
-                }
-            }
-            Some('"') if cur.trim().is_empty() && !was_quoted => {
-                cur.clear();
-                quoted = true;
-                was_quoted = true;
-            }
-            Some(',') if !quoted => {
-                out.push(if was_quoted {
-                    std::mem::take(&mut cur)
-                } else {
-                    cur.trim().to_string()
-                });
-                cur.clear();
-                was_quoted = false;
-            }
-            Some(c) => {
-                if was_quoted && !quoted {
-                    if c.is_whitespace() {
-                        continue;
-                    }
-                    return Err(IdentifyError::Parse {
-                        line: lineno,
-                        column: out.len() + 1,
-                        message: format!("unexpected `{c}` after a closing quote"),
-                    });
-                }
-                cur.push(c);
-            }
-        }
-    }
+    split_quoted(line).map_err(|e| IdentifyError::Parse {
+        line: lineno,
+        column: e.column,
+        message: e.message,
+    })
 }
 
 /// `a ⊆ b` for attribute masks.
