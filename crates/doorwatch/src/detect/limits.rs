@@ -12,6 +12,17 @@ use statrs::distribution::{ChiSquared, Continuous, ContinuousCDF, FisherSnedecor
 /// when one residual eigenvalue dominates many small ones.
 pub const JM_H0_MIN: f64 = 0.01;
 
+/// The statistical limits the statistics are compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// SPE (Q) limit.
+    pub spe: f64,
+    /// Hotelling T² limit.
+    pub t2: f64,
+    /// Combined-index φ limit.
+    pub phi: f64,
+}
+
 fn dist_err(what: &str, e: impl std::fmt::Display) -> DetectError {
     DetectError::Distribution {
         message: format!("{what}: {e}"),

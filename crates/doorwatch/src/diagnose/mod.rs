@@ -55,7 +55,10 @@ mod model;
 mod reference;
 mod result;
 pub mod signature;
+mod train;
 
+pub use crate::detect::Limits;
+pub use crate::estimate::{OperationParams, StrokeParams};
 pub use classifier::{CentroidModel, ClassDecision, ClassModel, SignatureClassifier};
 pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,
@@ -66,7 +69,7 @@ pub use model::{
     TrainingSummary,
 };
 pub use reference::{Lookup, Reference, SettingReference};
-pub use result::*;
+pub use result::{Diagnoser, Diagnosis, Verdict};
 
 /// Errors of the diagnosis pipeline.
 #[derive(Debug, thiserror::Error)]

@@ -1,8 +1,8 @@
 use super::rls::Rls;
 use super::window::{motion_segments, time_segment};
 use super::{EstimateConfig, EstimateError, Solver, Window};
+use super::{OperationParams, StrokeParams};
 use crate::dataset::{Direction, Operation, Stroke};
-use crate::diagnose::{OperationParams, StrokeParams};
 use crate::signal::lif::{Lif, RowSums, uniform_period};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};

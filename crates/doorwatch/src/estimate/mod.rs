@@ -86,11 +86,13 @@
 
 mod config;
 mod estimator;
+mod params;
 mod rls;
 mod window;
 
 pub use config::{EstimateConfig, Solver, Window};
 pub use estimator::{Diagnostics, Estimator, OperationEstimate, Scratch, StrokeEstimate};
+pub use params::{OperationParams, StrokeParams};
 pub use rls::Rls;
 
 use crate::dataset::Direction;

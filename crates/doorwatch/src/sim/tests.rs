@@ -40,7 +40,7 @@ fn design_reproduces_table4() {
         assert!(
             rel(got[k], TABLE4_NORMAL[k]) < 0.006,
             "{}: design {} vs Table 4 {}",
-            crate::diagnose::OperationParams::NAMES[k],
+            crate::estimate::OperationParams::NAMES[k],
             got[k],
             TABLE4_NORMAL[k]
         );
