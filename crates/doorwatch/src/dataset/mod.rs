@@ -48,19 +48,28 @@ mod stroke_csv;
 mod tables;
 mod text;
 mod types;
+mod work;
 mod writer;
 
-pub use archive::*;
-pub use folder::*;
-pub use jsonl::*;
-pub use manifest::*;
+pub use archive::{Archive, MAX_ARCHIVE_DEPTH, Member};
+pub use folder::{Dataset, FolderBatches, Loaded, OnError, ReadOptions, ReadScratch, Skipped};
+pub use jsonl::{JsonlBatches, JsonlReader, JsonlWriter, operation_to_json, parse_operation_json};
+pub use manifest::{MANIFEST_COLUMNS, OperationEntry, ParsedManifest, parse_manifest};
 #[cfg(feature = "parquet")]
-pub use parquet::*;
-pub use source::*;
-pub use stroke_csv::*;
-pub use tables::*;
-pub use types::*;
-pub use writer::*;
+pub use parquet::{
+    PARQUET_COLUMNS, PARQUET_FORMAT, PARQUET_FORMAT_VERSION, PARQUET_INFO_KEY, ParquetSource,
+    ParquetWriteOptions, ParquetWriter, parquet_schema,
+};
+pub use source::{Batches, SizeHint, Source, SourceKind, is_jsonl_path, is_parquet_path};
+pub use stroke_csv::{STROKE_COLUMNS, parse_stroke_csv, read_file_into, read_stroke_csv};
+pub use tables::{
+    ANSWERS_COLUMNS, TRUTH_COLUMNS, parse_answers_csv, parse_info_toml, parse_truth_csv,
+};
+pub use types::{Answer, DatasetInfo, Direction, Operation, Stroke, Strokes, Truth};
+pub use work::{Cursor, Part, Work, WorkBatches, WorkKind, WorkReader, WorkScratch, read_work};
+pub use writer::{
+    ANSWERS_HEADER, DatasetWriter, MANIFEST_HEADER, STROKE_HEADER, TRUTH_HEADER, write_stroke_csv,
+};
 
 use std::path::{Path, PathBuf};
 
@@ -169,6 +178,16 @@ impl DatasetError {
 }
 
 /// Builds a [`DatasetError::Io`] for `path`.
+/// Writes `bytes` to `path` through a temporary file (`path` + `.tmp`) renamed into
+/// place, so that a reader never sees half a file.
+pub(crate) fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)
+}
+
 pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
     move |source| DatasetError::Io {
         path: path.to_path_buf(),

@@ -1,9 +1,10 @@
 //! [`Source`]: either form of a dataset behind one interface, so that every command can
 //! take a dataset folder or a JSON Lines file.
 
-use super::archive::{Archive, WorkBatches, is_parquet_path, open_parquet_source};
+use super::archive::Archive;
 use super::folder::{Dataset, FolderBatches, Loaded, ReadOptions};
 use super::jsonl::{JsonlBatches, JsonlReader};
+use super::work::WorkBatches;
 use super::{Answer, DatasetError, DatasetInfo, Truth};
 use std::fs::File;
 use std::io::BufReader;
@@ -61,6 +62,30 @@ pub fn is_jsonl_path(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("jsonl") || e.eq_ignore_ascii_case("ndjson"))
 }
 
+/// True when `path` names a Parquet file by its extension (`.parquet`).
+pub fn is_parquet_path(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
+}
+
+/// Opens a `.parquet` path as a [`Source`] (an error without the `parquet` feature).
+#[cfg(feature = "parquet")]
+pub(crate) fn open_parquet(path: &Path) -> Result<Source, DatasetError> {
+    super::ParquetSource::open(path).map(Source::Parquet)
+}
+
+/// Opens a `.parquet` path as a [`Source`] (an error without the `parquet` feature).
+#[cfg(not(feature = "parquet"))]
+pub(crate) fn open_parquet(path: &Path) -> Result<Source, DatasetError> {
+    Err(DatasetError::Invalid {
+        context: path.display().to_string(),
+        message: "this doorwatch was built without Parquet support: rebuild with \
+                  `cargo build --release --features parquet`"
+            .into(),
+    })
+}
+
 /// A dataset in either form.
 #[derive(Debug)]
 pub enum Source {
@@ -96,7 +121,7 @@ impl Source {
             return Dataset::open_with(path, opts).map(Source::Folder);
         }
         if is_parquet_path(path) && path.is_file() {
-            return open_parquet_source(path);
+            return open_parquet(path);
         }
         if path.file_name().is_some_and(|n| n == "manifest.csv") && path.is_file() {
             let dir = path

@@ -36,7 +36,11 @@ mod profile;
 mod simulator;
 mod stroke;
 
-pub use config::*;
+pub use config::{
+    DoorDesign, EdcuConfig, FaultsConfig, LubricationFault, MotorConfig, MotorFault, NutFault,
+    ObstructionFault, RollerFault, SensorConfig, SimConfig, SolverConfig, TABLE4_NORMAL,
+    TABLE4_NUT, TABLE4_ROLLER, VariationConfig,
+};
 pub use design::{MechParams, Referred};
 pub use fault::{Class, Fault, FaultKind};
 pub use plan::{
