@@ -1,15 +1,15 @@
-//! The trained door model: [`TrainConfig::fit`] → [`DoorModel`] → [`Diagnosis`].
+//! The trained door model: [`TrainConfig::fit`] (in `train.rs`) → [`DoorModel`] →
+//! [`Diagnosis`].
 
-use super::classifier::{CentroidModel, ClassifierScratch, Row, SignatureClassifier};
+use super::classifier::{CentroidModel, ClassifierScratch, SignatureClassifier};
 use super::config::{Method, PaperStrokes, TrainConfig};
-use super::reference::{HealthyRow, Lookup, Reference};
+use super::reference::{Lookup, Reference};
 use super::signature::{Signature, SignatureScratch};
 use super::{DiagnoseError, Diagnoser, Diagnosis, OperationParams, Verdict};
-use crate::dataset::{Direction, Operation};
+use crate::dataset::{Direction, Operation, write_replacing};
 use crate::detect::{self, Contributions, PcaModel};
 use crate::estimate::{self, Estimator, OperationEstimate};
 use crate::identify::{FeatureScratch, Identifier, PowerRate};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::cell::RefCell;
 use std::path::Path;
@@ -20,7 +20,7 @@ pub const FORMAT: &str = "doorwatch-door-model";
 pub const FORMAT_VERSION: u32 = 1;
 
 /// The label of healthy operations.
-const NORMAL: &str = "normal";
+pub(super) const NORMAL: &str = "normal";
 /// The class of a fault no method can name.
 const UNKNOWN: &str = "unknown";
 
@@ -68,19 +68,19 @@ pub struct TrainingSummary {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct ModelFile {
-    format: String,
-    format_version: u32,
-    created_by: String,
-    config: TrainConfig,
+pub(super) struct ModelFile {
+    pub(super) format: String,
+    pub(super) format_version: u32,
+    pub(super) created_by: String,
+    pub(super) config: TrainConfig,
     /// `normal` then the trained fault classes.
-    classes: Vec<String>,
-    reference: Reference,
-    pca: PcaModel,
-    signature: Option<SignatureClassifier>,
-    centroid: Option<CentroidModel>,
-    paper: Option<PaperModel>,
-    training: TrainingSummary,
+    pub(super) classes: Vec<String>,
+    pub(super) reference: Reference,
+    pub(super) pca: PcaModel,
+    pub(super) signature: Option<SignatureClassifier>,
+    pub(super) centroid: Option<CentroidModel>,
+    pub(super) paper: Option<PaperModel>,
+    pub(super) training: TrainingSummary,
 }
 
 /// The class one identification method gives a detected fault.
@@ -100,16 +100,16 @@ pub struct MethodOutcome {
 /// hot path does not allocate once the buffers have grown.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
-    est: estimate::Scratch,
+    pub(super) est: estimate::Scratch,
     pca: detect::Scratch,
     contrib: Contributions,
     sig: SignatureScratch,
-    bands: Vec<f64>,
+    pub(super) bands: Vec<f64>,
     features: Vec<f64>,
     cls: ClassifierScratch,
     per_class: Vec<(f64, f64)>,
     power: FeatureScratch,
-    paper_row: Vec<f64>,
+    pub(super) paper_row: Vec<f64>,
 }
 
 impl Scratch {
@@ -135,356 +135,11 @@ struct Prepared {
     offsets: [f64; 6],
 }
 
-fn train_err(message: impl Into<String>) -> DiagnoseError {
-    DiagnoseError::Train {
-        message: message.into(),
-    }
-}
-
-/// The label of a training operation; `None` when missing or blank.
-fn label_of(op: &Operation) -> Option<&str> {
-    op.label.as_deref().filter(|l| !l.trim().is_empty())
-}
-
-/// Per training operation: the estimate (or why not), residual bands, paper features.
-struct TrainItem {
-    est: Result<OperationEstimate, String>,
-    bands: Option<Vec<f64>>,
-    paper: Option<Vec<f64>>,
-    note: Option<String>,
-}
-
-impl TrainConfig {
-    /// Trains a model on labelled operations (labels from [`Operation::label`]:
-    /// `normal`, a fault name, or `None` = not used). See the [module docs](super).
-    pub fn fit(&self, ops: &[Operation]) -> Result<DoorModel, DiagnoseError> {
-        self.fit_with_progress(ops, &|_| {})
-    }
-
-    /// [`fit`](Self::fit), calling `progress(k)` after every `k` operations estimated
-    /// (from several threads).
-    pub fn fit_with_progress(
-        &self,
-        ops: &[Operation],
-        progress: &(dyn Fn(usize) + Sync),
-    ) -> Result<DoorModel, DiagnoseError> {
-        self.check()?;
-        let mut config = self.clone();
-        config.paper.features.torque_constant = config.estimate.torque_constant;
-        let estimator = Estimator::new(config.estimate.clone())?;
-        let signature = Signature::new(config.signature.clone())?;
-        let power_rate = PowerRate::new(config.paper.features.clone())?;
-        let kt = config.estimate.torque_constant;
-        let use_sig = config.classifier.signature;
-
-        // Stage 1 and the raw features, in parallel.
-        let items: Vec<TrainItem> = ops
-            .par_iter()
-            .map_init(Scratch::new, |s, op| {
-                let label = label_of(op);
-                let item = if label.is_none() {
-                    TrainItem {
-                        est: Err("no label".into()),
-                        bands: None,
-                        paper: None,
-                        note: None,
-                    }
-                } else {
-                    let est = estimate_checked(&estimator, op, &mut s.est, true);
-                    let mut note = None;
-                    let bands = match (&est, use_sig) {
-                        (Ok(e), true) => match raw_bands(&signature, op, e, kt, s) {
-                            Ok(()) => Some(s.bands.clone()),
-                            Err(err) => {
-                                note = Some(format!("{}: {err}", op.operation_id));
-                                None
-                            }
-                        },
-                        _ => None,
-                    };
-                    let paper = match (&est, label) {
-                        (Ok(_), Some(l)) if l != NORMAL => {
-                            match paper_features(&power_rate, config.paper.strokes, op, s) {
-                                Ok(()) => Some(s.paper_row.clone()),
-                                Err(err) => {
-                                    note =
-                                        Some(format!("{}: paper features: {err}", op.operation_id));
-                                    None
-                                }
-                            }
-                        }
-                        _ => None,
-                    };
-                    TrainItem {
-                        est,
-                        bands,
-                        paper,
-                        note,
-                    }
-                };
-                progress(1);
-                item
-            })
-            .collect();
-
-        let mut summary = TrainingSummary {
-            operations: ops.len(),
-            ..TrainingSummary::default()
-        };
-        for (op, it) in ops.iter().zip(&items) {
-            match (label_of(op), &it.est) {
-                (None, _) => summary.unlabelled += 1,
-                (Some(_), Err(reason)) => summary.skipped.push(SkippedOperation {
-                    operation_id: op.operation_id.clone(),
-                    reason: reason.clone(),
-                }),
-                _ => {}
-            }
-            if let Some(n) = &it.note {
-                summary.notes.push(n.clone());
-            }
-        }
-        let good: Vec<(usize, &str, &OperationEstimate)> = ops
-            .iter()
-            .zip(&items)
-            .enumerate()
-            .filter_map(|(k, (op, it))| Some((k, label_of(op)?, it.est.as_ref().ok()?)))
-            .collect();
-        let mut labels: Vec<&str> = good.iter().map(|g| g.1).collect();
-        labels.sort_unstable();
-        labels.dedup();
-        // `normal`, then the paper's F(1) roller and F(2) nut, then the others.
-        labels.sort_by_key(|l| match *l {
-            NORMAL => 0,
-            "roller" => 1,
-            "nut" => 2,
-            _ => 3,
-        });
-        for l in &labels {
-            summary
-                .classes
-                .push((l.to_string(), good.iter().filter(|g| g.1 == *l).count()));
-        }
-
-        // Healthy reference and offsets.
-        let healthy: Vec<&(usize, &str, &OperationEstimate)> =
-            good.iter().filter(|g| g.1 == NORMAL).collect();
-        const MIN_HEALTHY: usize = 10;
-        if healthy.len() < MIN_HEALTHY {
-            return Err(train_err(format!(
-                "{} healthy (`normal`) operations could be estimated; at least {MIN_HEALTHY} \
-                 are needed for the reference and the PCA limits ({} operations given, {} \
-                 unlabelled, {} skipped)",
-                healthy.len(),
-                ops.len(),
-                summary.unlabelled,
-                summary.skipped.len()
-            )));
-        }
-        let nbands = 2 * signature.len();
-        let hrows: Vec<HealthyRow<'_>> = healthy
-            .iter()
-            .map(|(k, _, e)| HealthyRow {
-                profile_s: ops[*k].profile_s,
-                params: e.params().to_array(),
-                bands: items[*k].bands.as_deref(),
-            })
-            .collect();
-        let reference = Reference::fit(config.reference, config.min_setting_size, &hrows, nbands);
-        summary.settings = reference.trained_settings();
-        let prepared: Vec<(usize, &str, Lookup, [f64; 6])> = good
-            .iter()
-            .map(|(k, l, e)| {
-                let lk = reference.lookup(ops[*k].profile_s);
-                (*k, *l, lk, reference.offsets(lk, &e.params().to_array()))
-            })
-            .collect();
-
-        // Stage 2: PCA on the healthy offsets.
-        let hoff: Vec<[f64; 6]> = prepared
-            .iter()
-            .filter(|p| p.1 == NORMAL)
-            .map(|p| p.3)
-            .collect();
-        let pca = match config.pca.fit(hoff.as_flattened(), &OperationParams::NAMES) {
-            Err(detect::DetectError::Components { message })
-                if matches!(config.pca.components, detect::Components::Cpv(_)) =>
-            {
-                // Nearly uncorrelated offsets: the cumulative-variance rule asks for all
-                // six components, but SPE needs a residual subspace. Keep five.
-                summary.notes.push(format!(
-                    "PCA: {message}; {} kept instead (`fixed:5`)",
-                    "5 components"
-                ));
-                let mut c = config.pca.clone();
-                c.components = detect::Components::Fixed(OperationParams::NAMES.len() - 1);
-                c.fit(hoff.as_flattened(), &OperationParams::NAMES)?
-            }
-            other => other?,
-        };
-
-        // Fault classes.
-        let mut classes = vec![NORMAL.to_string()];
-        for (l, n) in &summary.classes {
-            if l == NORMAL {
-                continue;
-            }
-            if *n >= config.classifier.min_class_size {
-                classes.push(l.clone());
-            } else {
-                summary.notes.push(format!(
-                    "class `{l}` has {n} usable operation(s), fewer than {}: not trained \
-                     (its faults will be `unknown`)",
-                    config.classifier.min_class_size
-                ));
-            }
-        }
-        let trained = |l: &str| classes.iter().skip(1).any(|c| c == l);
-
-        // Stage 3a: the signature classifier.
-        let mut names: Vec<String> = Vec::new();
-        if config.classifier.offsets {
-            names.extend(OperationParams::NAMES.iter().map(|s| s.to_string()));
-        }
-        if use_sig {
-            for (stroke, suffix) in [("close", "c"), ("open", "o")] {
-                let _ = stroke;
-                names.extend(
-                    signature
-                        .band_names()
-                        .into_iter()
-                        .map(|n| format!("{n}_{suffix}")),
-                );
-            }
-        }
-        let feats: Vec<Option<Vec<f64>>> = prepared
-            .iter()
-            .map(|(k, _, lk, off)| {
-                let mut out = Vec::new();
-                features_into(
-                    &config,
-                    &reference,
-                    *lk,
-                    off,
-                    items[*k].bands.as_deref(),
-                    &mut out,
-                )
-                .then_some(out)
-            })
-            .collect();
-        let hr: Vec<Row<'_>> = prepared
-            .iter()
-            .zip(&feats)
-            .filter(|(p, _)| p.1 == NORMAL)
-            .filter_map(|(p, f)| {
-                Some(Row {
-                    setting: reference.spread_index(p.2),
-                    z: f.as_deref()?,
-                })
-            })
-            .collect();
-        let fr: Vec<(&str, Row<'_>)> = prepared
-            .iter()
-            .zip(&feats)
-            .filter(|(p, _)| trained(p.1))
-            .filter_map(|(p, f)| {
-                Some((
-                    p.1,
-                    Row {
-                        setting: reference.spread_index(p.2),
-                        z: f.as_deref()?,
-                    },
-                ))
-            })
-            .collect();
-        let signature_model = if classes.len() > 1 {
-            Some(SignatureClassifier::fit(
-                &config.classifier,
-                names,
-                &summary.settings,
-                &hr,
-                &fr,
-            )?)
-        } else {
-            summary
-                .notes
-                .push("no fault class to train: every detected fault will be `unknown`".into());
-            None
-        };
-
-        // Stage 3b: the centroid baseline.
-        let cf: Vec<(&str, [f64; 6])> = prepared
-            .iter()
-            .filter(|p| trained(p.1))
-            .map(|p| (p.1, p.3))
-            .collect();
-        let centroid = if classes.len() > 1 {
-            Some(CentroidModel::fit(
-                &hoff,
-                &cf,
-                config.classifier.min_class_size,
-            )?)
-        } else {
-            None
-        };
-
-        // Stage 3c: the paper's rough-set rules on the fault-only operations.
-        let pr: Vec<(&str, &Vec<f64>)> = prepared
-            .iter()
-            .filter(|p| trained(p.1))
-            .filter_map(|p| Some((p.1, items[p.0].paper.as_ref()?)))
-            .collect();
-        let paper = if classes.len() > 1 && !pr.is_empty() {
-            let attrs = paper_attributes(&power_rate, config.paper.strokes);
-            let rows: Vec<Vec<f64>> = pr.iter().map(|(_, r)| (*r).clone()).collect();
-            let labs: Vec<String> = pr.iter().map(|(l, _)| l.to_string()).collect();
-            let mut greedy = false;
-            let id = match config.paper.identifier.fit(&attrs, &rows, &labs) {
-                Ok(id) => id,
-                Err(crate::identify::IdentifyError::TooLarge { .. }) => {
-                    greedy = true;
-                    let mut c = config.paper.identifier.clone();
-                    c.roughset.reducts = crate::identify::ReductChoice::Greedy;
-                    summary
-                        .notes
-                        .push("paper: too many exact reducts; Johnson's greedy reduct used".into());
-                    c.fit(&attrs, &rows, &labs)?
-                }
-                Err(e) => return Err(e.into()),
-            };
-            Some(PaperModel {
-                attributes: attrs,
-                strokes: config.paper.strokes,
-                identifier: id,
-                operations: rows.len(),
-                greedy_fallback: greedy,
-            })
-        } else {
-            None
-        };
-
-        let file = ModelFile {
-            format: FORMAT.into(),
-            format_version: FORMAT_VERSION,
-            created_by: format!("doorwatch {}", env!("CARGO_PKG_VERSION")),
-            config,
-            classes,
-            reference,
-            pca,
-            signature: signature_model,
-            centroid,
-            paper,
-            training: summary,
-        };
-        DoorModel::from_file(file, None)
-    }
-}
-
 /// Estimates both strokes; an unidentifiable stroke is an error with its reason. With
 /// `full`, every rule of the format is checked first ([`Operation::validate`]);
 /// otherwise (the hot path) only what the diagnosis uses: the estimator checks the
 /// time, current and angle columns itself.
-fn estimate_checked(
+pub(super) fn estimate_checked(
     estimator: &Estimator,
     op: &Operation,
     s: &mut estimate::Scratch,
@@ -516,7 +171,7 @@ fn estimate_checked(
 }
 
 /// Raw residual band amplitudes of both strokes (closing, then opening) into `s.bands`.
-fn raw_bands(
+pub(super) fn raw_bands(
     sig: &Signature,
     op: &Operation,
     e: &OperationEstimate,
@@ -539,7 +194,7 @@ fn raw_bands(
 
 /// The feature vector of the `signature` classifier into `out`; `false` when the
 /// signature is used but its bands are missing.
-fn features_into(
+pub(super) fn features_into(
     config: &TrainConfig,
     reference: &Reference,
     lk: Lookup,
@@ -563,19 +218,8 @@ fn features_into(
     true
 }
 
-fn paper_attributes(pr: &PowerRate, strokes: PaperStrokes) -> Vec<String> {
-    let d = pr.len();
-    let open = (0..d).map(|b| format!("A{b}"));
-    let close = (0..d).map(|b| format!("C{b}"));
-    match strokes {
-        PaperStrokes::Open => open.collect(),
-        PaperStrokes::Close => close.collect(),
-        PaperStrokes::Both => open.chain(close).collect(),
-    }
-}
-
 /// The paper's power-rate angle features of the chosen strokes into `s.paper_row`.
-fn paper_features(
+pub(super) fn paper_features(
     pr: &PowerRate,
     strokes: PaperStrokes,
     op: &Operation,
@@ -597,7 +241,7 @@ fn paper_features(
 }
 
 impl DoorModel {
-    fn from_file(file: ModelFile, path: Option<&Path>) -> Result<Self, DiagnoseError> {
+    pub(super) fn from_file(file: ModelFile, path: Option<&Path>) -> Result<Self, DiagnoseError> {
         let bad = |message: String| DiagnoseError::Model {
             path: path.map(Path::to_path_buf),
             message,
@@ -736,15 +380,12 @@ impl DoorModel {
     /// Writes the model to `path` (through a temporary file renamed into place).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), DiagnoseError> {
         let path = path.as_ref();
-        let io = |error| DiagnoseError::Io {
-            path: path.to_path_buf(),
-            error,
-        };
-        let mut tmp = path.as_os_str().to_owned();
-        tmp.push(".tmp");
-        let tmp = std::path::PathBuf::from(tmp);
-        std::fs::write(&tmp, self.to_json() + "\n").map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        write_replacing(path, (self.to_json() + "\n").as_bytes()).map_err(|error| {
+            DiagnoseError::Io {
+                path: path.to_path_buf(),
+                error,
+            }
+        })
     }
 
     /// The training settings.
