@@ -50,7 +50,6 @@
 use super::IdentifyError;
 use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, HashSet};
-use std::fmt::Write as _;
 
 /// An attribute subset as a bit mask (bit `a` = condition attribute `a`).
 pub type AttrMask = u64;
@@ -810,79 +809,6 @@ impl DecisionTable {
         }
         Ok(out)
     }
-
-    /// A rule as readable text: `IF A0 = 1 AND A2 = 1 THEN Fault = 1`.
-    pub fn rule_text(&self, rule: &Rule) -> String {
-        rule_text(
-            &self.attributes,
-            &self.values,
-            &self.decision,
-            &self.decision_values,
-            rule,
-        )
-    }
-
-    /// A rule as JSON: `conditions` {attribute: value}, `decision`, `support`, `matches`,
-    /// `accuracy`, `coverage`, `text`.
-    pub fn rule_json(&self, rule: &Rule) -> serde_json::Value {
-        rule_json(
-            &self.attributes,
-            &self.values,
-            &self.decision,
-            &self.decision_values,
-            rule,
-        )
-    }
-}
-
-fn rule_text(
-    attributes: &[String],
-    values: &[Vec<String>],
-    decision: &str,
-    decision_values: &[String],
-    rule: &Rule,
-) -> String {
-    let mut s = String::from("IF ");
-    if rule.conditions.is_empty() {
-        s.push_str("TRUE");
-    }
-    for (k, &(a, v)) in rule.conditions.iter().enumerate() {
-        if k > 0 {
-            s.push_str(" AND ");
-        }
-        let _ = write!(s, "{} = {}", attributes[a], values[a][v as usize]);
-    }
-    let _ = write!(
-        s,
-        " THEN {} = {}",
-        decision, decision_values[rule.decision as usize]
-    );
-    s
-}
-
-fn rule_json(
-    attributes: &[String],
-    values: &[Vec<String>],
-    decision: &str,
-    decision_values: &[String],
-    rule: &Rule,
-) -> serde_json::Value {
-    let mut cond = serde_json::Map::new();
-    for &(a, v) in &rule.conditions {
-        cond.insert(
-            attributes[a].clone(),
-            serde_json::Value::String(values[a][v as usize].clone()),
-        );
-    }
-    serde_json::json!({
-        "conditions": cond,
-        "decision": decision_values[rule.decision as usize],
-        "support": rule.support,
-        "matches": rule.matches,
-        "accuracy": rule.accuracy,
-        "coverage": rule.coverage,
-        "text": rule_text(attributes, values, decision, decision_values, rule),
-    })
 }
 
 /// Splits one CSV line (RFC 4180 quoting, no embedded newlines), trimming fields.
@@ -948,85 +874,6 @@ fn split_csv(line: &str, lineno: usize) -> Result<Vec<String>, IdentifyError> {
     }
 }
 
-/// `a ⊆ b` for attribute masks.
-fn is_subset(a: AttrMask, b: AttrMask) -> bool {
-    a & !b == 0
-}
-
-/// Removes duplicate entries and entries that contain another entry; sorts by size then
-/// value.
-pub fn absorb(mut entries: Vec<AttrMask>) -> Vec<AttrMask> {
-    entries.sort_unstable_by_key(|&e| (e.count_ones(), e));
-    entries.dedup();
-    let mut kept: Vec<AttrMask> = Vec::with_capacity(entries.len());
-    for e in entries {
-        if !kept.iter().any(|&k| is_subset(k, e)) {
-            kept.push(e);
-        }
-    }
-    kept
-}
-
-/// All minimal hitting sets (minimal transversals) of a family of non-empty attribute
-/// sets, by Berge's algorithm; `limit` guards the number of intermediate transversals.
-/// The family `{}` has the single transversal `∅`. An empty member makes the family
-/// unhittable: no transversal.
-pub fn minimal_transversals(
-    family: &[AttrMask],
-    limit: usize,
-) -> Result<Vec<AttrMask>, IdentifyError> {
-    if family.contains(&0) {
-        return Ok(Vec::new());
-    }
-    let mut tr: Vec<AttrMask> = vec![0];
-    for &e in family {
-        let (hit, miss): (Vec<AttrMask>, Vec<AttrMask>) = tr.iter().partition(|&&t| t & e != 0);
-        if miss.is_empty() {
-            continue;
-        }
-        let mut cand: Vec<AttrMask> = Vec::new();
-        for &t in &miss {
-            let mut bits = e;
-            while bits != 0 {
-                let b = bits & bits.wrapping_neg();
-                bits &= bits - 1;
-                let c = t | b;
-                if !hit.iter().any(|&h| is_subset(h, c)) {
-                    cand.push(c);
-                }
-            }
-        }
-        cand.sort_unstable_by_key(|&c| (c.count_ones(), c));
-        cand.dedup();
-        let mut next = hit;
-        let base = next.len();
-        for c in cand {
-            if !next[base..].iter().any(|&k| is_subset(k, c)) {
-                next.push(c);
-            }
-        }
-        if next.len() > limit {
-            return Err(IdentifyError::TooLarge {
-                what: "minimal transversals (candidate reducts)".into(),
-                found: next.len(),
-                limit,
-                hint: "use the greedy reduct, or raise `max_reducts`".into(),
-            });
-        }
-        tr = next;
-    }
-    Ok(tr)
-}
-
-fn sort_masks(masks: Vec<AttrMask>) -> Vec<Vec<usize>> {
-    let mut v: Vec<Vec<usize>> = masks
-        .into_iter()
-        .map(DecisionTable::mask_to_attrs)
-        .collect();
-    v.sort_by(|a, b| a.len().cmp(&b.len()).then_with(|| a.cmp(b)));
-    v
-}
-
 /// A decision rule `IF a1 = v1 AND … THEN d = class`, with its quality on the table it
 /// was derived from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1057,143 +904,13 @@ impl Rule {
     }
 }
 
-/// The answer of the rule classifier.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Prediction {
-    /// Decision code, or `None` when no rule matches.
-    pub class: Option<u32>,
-    /// The decision value, or `"unknown"`.
-    pub label: String,
-    /// Summed support per decision code (over matching rules), ascending code; only
-    /// classes with a vote.
-    pub votes: Vec<(u32, f64)>,
-    /// Indices of the matching rules.
-    pub matched: Vec<usize>,
-}
+mod classifier;
+mod render;
+mod transversal;
 
-/// A serialisable rule classifier: support-weighted voting over matching rules; ties to
-/// the larger class prior, then the lowest label; `unknown` when nothing matches.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RuleClassifier {
-    /// Condition attribute names.
-    pub attributes: Vec<String>,
-    /// Value dictionaries per attribute.
-    pub values: Vec<Vec<String>>,
-    /// Decision name.
-    pub decision: String,
-    /// Decision values.
-    pub decision_values: Vec<String>,
-    /// Training objects per decision code (the class prior).
-    pub class_sizes: Vec<usize>,
-    /// The rules.
-    pub rules: Vec<Rule>,
-}
-
-impl RuleClassifier {
-    /// A classifier over rules derived from `table`.
-    pub fn new(table: &DecisionTable, rules: Vec<Rule>) -> Self {
-        Self {
-            attributes: table.attributes.clone(),
-            values: table.values.clone(),
-            decision: table.decision.clone(),
-            decision_values: table.decision_values.clone(),
-            class_sizes: table.class_sizes(),
-            rules,
-        }
-    }
-
-    /// Encodes an object given as strings, one per attribute; a value never seen in
-    /// training becomes `None` (it matches no condition on that attribute).
-    pub fn encode(&self, object: &[&str]) -> Result<Vec<Option<u32>>, IdentifyError> {
-        if object.len() != self.attributes.len() {
-            return Err(IdentifyError::table(format!(
-                "{} values, expected {} (one per condition attribute)",
-                object.len(),
-                self.attributes.len()
-            )));
-        }
-        Ok(object
-            .iter()
-            .zip(&self.values)
-            .map(|(s, dict)| dict.iter().position(|d| d == s).map(|k| k as u32))
-            .collect())
-    }
-
-    /// Classifies an encoded object.
-    pub fn predict_codes(&self, object: &[Option<u32>]) -> Prediction {
-        let mut votes = vec![0.0f64; self.decision_values.len()];
-        let mut matched = Vec::new();
-        for (k, r) in self.rules.iter().enumerate() {
-            if r.matches_codes(object) {
-                votes[r.decision as usize] += r.support as f64;
-                matched.push(k);
-            }
-        }
-        if matched.is_empty() {
-            return Prediction {
-                class: None,
-                label: "unknown".into(),
-                votes: Vec::new(),
-                matched,
-            };
-        }
-        let mut voted = vec![false; votes.len()];
-        for &k in &matched {
-            voted[self.rules[k].decision as usize] = true;
-        }
-        let mut best: Option<usize> = None;
-        for c in (0..votes.len()).filter(|&c| voted[c]) {
-            best = match best {
-                None => Some(c),
-                Some(b) => {
-                    let better = votes[c] > votes[b]
-                        || (votes[c] == votes[b] && self.class_sizes[c] > self.class_sizes[b]);
-                    Some(if better { c } else { b })
-                }
-            };
-        }
-        let class = best.map(|c| c as u32);
-        let votes_out = (0..votes.len())
-            .filter(|&c| voted[c])
-            .map(|c| (c as u32, votes[c]))
-            .collect();
-        Prediction {
-            class,
-            label: class
-                .map(|c| self.decision_values[c as usize].clone())
-                .unwrap_or_else(|| "unknown".into()),
-            votes: votes_out,
-            matched,
-        }
-    }
-
-    /// Classifies an object given as strings.
-    pub fn predict(&self, object: &[&str]) -> Result<Prediction, IdentifyError> {
-        Ok(self.predict_codes(&self.encode(object)?))
-    }
-
-    /// A rule as readable text.
-    pub fn rule_text(&self, k: usize) -> String {
-        rule_text(
-            &self.attributes,
-            &self.values,
-            &self.decision,
-            &self.decision_values,
-            &self.rules[k],
-        )
-    }
-
-    /// A rule as JSON (see [`DecisionTable::rule_json`]).
-    pub fn rule_json(&self, k: usize) -> serde_json::Value {
-        rule_json(
-            &self.attributes,
-            &self.values,
-            &self.decision,
-            &self.decision_values,
-            &self.rules[k],
-        )
-    }
-}
+pub use classifier::{Prediction, RuleClassifier};
+use transversal::sort_masks;
+pub use transversal::{absorb, minimal_transversals};
 
 #[cfg(test)]
 mod tests {
