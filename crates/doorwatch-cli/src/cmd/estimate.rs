@@ -172,7 +172,7 @@ fn effective_config(args: &Args, info_kt: Option<f64>) -> anyhow::Result<Estimat
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
             let cfg =
-                EstimateConfig::from_toml_str(&text).with_context(|| format!("{}", p.display()))?;
+                EstimateConfig::from_toml(&text).with_context(|| format!("{}", p.display()))?;
             let has = text
                 .lines()
                 .any(|l| l.trim_start().starts_with("torque_constant"));

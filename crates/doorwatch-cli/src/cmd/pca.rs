@@ -404,8 +404,7 @@ fn fit(a: FitArgs) -> anyhow::Result<()> {
     for w in model.warnings() {
         eprintln!("warning: {w}");
     }
-    std::fs::write(&a.out, model.to_json() + "\n")
-        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    model.save(&a.out)?;
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
@@ -505,17 +504,10 @@ fn sig(x: f64) -> String {
     }
 }
 
-fn load_model(path: &Path) -> anyhow::Result<PcaModel> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    PcaModel::from_json(&text)
-        .with_context(|| format!("{}: not a doorwatch PCA model", path.display()))
-}
-
 // ------------------------------------------------------------------ show
 
 fn show(a: ShowArgs) -> anyhow::Result<()> {
-    let model = load_model(&a.model)?;
+    let model = PcaModel::load(&a.model)?;
     let mut out = std::io::stdout().lock();
     match a.format {
         Format::Table => {
@@ -610,7 +602,7 @@ struct Header<'a> {
 }
 
 fn score(a: ScoreArgs) -> anyhow::Result<()> {
-    let model = load_model(&a.model)?;
+    let model = PcaModel::load(&a.model)?;
     let vars = model.input_variables().to_vec();
     let (id_col, door_col) = (a.id_column.clone(), a.door_column.clone());
     let (table, numeric, textual) = read_table(&a.test, |header| {

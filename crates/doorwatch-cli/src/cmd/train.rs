@@ -113,7 +113,7 @@ pub(crate) fn config_from(args: &Args) -> anyhow::Result<TrainConfig> {
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .with_context(|| format!("cannot read {}", p.display()))?;
-            TrainConfig::from_toml_str(&text).with_context(|| format!("{}", p.display()))?
+            TrainConfig::from_toml(&text).with_context(|| format!("{}", p.display()))?
         }
         None => TrainConfig::default(),
     };

@@ -51,10 +51,9 @@ mod model;
 mod persistence;
 mod score;
 
-pub use crate::diagnose::Limits;
 pub use components::{cumulative_variance, select as select_components, vre};
 pub use config::{AlarmRule, Components, PcaConfig, Persistence, SpeLimit, T2Limit, ZeroVariance};
-pub use limits::{JM_H0_MIN, PhiLimitInfo, SpeLimitInfo};
+pub use limits::{JM_H0_MIN, Limits, PhiLimitInfo, SpeLimitInfo};
 pub use model::{Dropped, FORMAT, FORMAT_VERSION, LimitDetails, PcaModel};
 pub use persistence::PersistenceFilter;
 pub use score::{Contributions, Score, Scratch, Statistic, Stats};
@@ -129,5 +128,29 @@ pub enum DetectError {
     Model {
         /// Why.
         message: String,
+    },
+    /// A model file that cannot be read ([`PcaModel::load`]).
+    #[error("cannot read {}: {error}", path.display())]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The error (in the message, not chained, so that it is printed once).
+        error: std::io::Error,
+    },
+    /// A model file that cannot be written ([`PcaModel::save`]).
+    #[error("cannot write {}: {error}", path.display())]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The error (in the message, not chained, so that it is printed once).
+        error: std::io::Error,
+    },
+    /// A file read by [`PcaModel::load`] that is not a valid doorwatch PCA model.
+    #[error("{}: not a doorwatch PCA model: {error}", path.display())]
+    File {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with it (a [`DetectError::Model`]).
+        error: Box<DetectError>,
     },
 }

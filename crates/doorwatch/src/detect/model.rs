@@ -5,8 +5,10 @@ use super::limits::{PhiLimitInfo, SpeLimitInfo, phi_limit, spe_limit, t2_limit};
 use super::{
     AlarmRule, Components, DetectError, Limits, PcaConfig, PersistenceFilter, T2Limit, ZeroVariance,
 };
+use crate::dataset::write_replacing;
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use std::path::Path;
 
 /// The `format` field of a model file.
 pub const FORMAT: &str = "doorwatch-pca";
@@ -507,6 +509,32 @@ impl PcaModel {
     pub fn to_json(&self) -> String {
         // A `ModelFile` of plain numbers, strings and vectors always serialises.
         serde_json::to_string_pretty(&self.file).unwrap_or_default()
+    }
+
+    /// Reads a model file written by [`save`](Self::save), refusing another `format` or
+    /// `format_version` ([`from_json`](Self::from_json)); errors name the file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, DetectError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|error| DetectError::Read {
+            path: path.to_path_buf(),
+            error,
+        })?;
+        Self::from_json(&text).map_err(|e| DetectError::File {
+            path: path.to_path_buf(),
+            error: Box::new(e),
+        })
+    }
+
+    /// Writes the model to `path` as pretty-printed JSON (through a temporary file
+    /// renamed into place).
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), DetectError> {
+        let path = path.as_ref();
+        write_replacing(path, (self.to_json() + "\n").as_bytes()).map_err(|error| {
+            DetectError::Write {
+                path: path.to_path_buf(),
+                error,
+            }
+        })
     }
 
     /// The settings the model was fitted with.

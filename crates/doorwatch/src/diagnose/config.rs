@@ -416,7 +416,7 @@ impl TrainConfig {
 
     /// Reads settings from TOML (every key optional, unknown keys rejected) and checks
     /// them.
-    pub fn from_toml_str(text: &str) -> Result<Self, DiagnoseError> {
+    pub fn from_toml(text: &str) -> Result<Self, DiagnoseError> {
         let c: Self = toml::from_str(text).map_err(|e| DiagnoseError::Config {
             field: "(file)".into(),
             message: e.to_string().trim_end().to_string(),
@@ -439,12 +439,12 @@ mod tests {
     fn defaults_check_and_round_trip() {
         let c = TrainConfig::default();
         c.check().unwrap();
-        assert_eq!(TrainConfig::from_toml_str(&c.to_toml()).unwrap(), c);
+        assert_eq!(TrainConfig::from_toml(&c.to_toml()).unwrap(), c);
         let j: TrainConfig = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
         assert_eq!(j, c);
-        assert!(TrainConfig::from_toml_str("methd = \"paper\"").is_err());
-        let p = TrainConfig::from_toml_str("method = \"paper\"\n[classifier]\nsignature = false")
-            .unwrap();
+        assert!(TrainConfig::from_toml("methd = \"paper\"").is_err());
+        let p =
+            TrainConfig::from_toml("method = \"paper\"\n[classifier]\nsignature = false").unwrap();
         assert_eq!(p.method, Method::Paper);
         assert!(!p.classifier.signature);
     }
@@ -494,16 +494,16 @@ mod tests {
 
     #[test]
     fn a_partial_pca_table_keeps_the_training_defaults() {
-        let c = TrainConfig::from_toml_str("[pca]\nrule = \"phi\"").unwrap();
+        let c = TrainConfig::from_toml("[pca]\nrule = \"phi\"").unwrap();
         assert_eq!(c.pca.rule, AlarmRule::Phi);
         assert_eq!(c.pca.alpha, TrainConfig::default().pca.alpha);
         assert_eq!(c.pca.alpha, 0.999);
-        let c = TrainConfig::from_toml_str("[pca]\nalpha = 0.99").unwrap();
+        let c = TrainConfig::from_toml("[pca]\nalpha = 0.99").unwrap();
         assert_eq!(c.pca.rule, AlarmRule::SpeOrT2);
         assert_eq!(c.pca.alpha, 0.99);
-        let e = TrainConfig::from_toml_str("[pca]\nalhpa = 0.99").unwrap_err();
+        let e = TrainConfig::from_toml("[pca]\nalhpa = 0.99").unwrap_err();
         assert!(e.to_string().contains("alhpa"), "{e}");
-        assert!(TrainConfig::from_toml_str("pca = 3").is_err());
+        assert!(TrainConfig::from_toml("pca = 3").is_err());
     }
 
     #[test]

@@ -288,7 +288,7 @@ impl EstimateConfig {
 
     /// Reads a configuration from TOML (every key optional, unknown keys rejected) and
     /// checks it. The error names the line and column or the field.
-    pub fn from_toml_str(text: &str) -> Result<Self, EstimateError> {
+    pub fn from_toml(text: &str) -> Result<Self, EstimateError> {
         let c: Self = toml::from_str(text).map_err(|e| EstimateError::Config {
             field: "(file)".into(),
             message: e.to_string().trim_end().to_string(),
@@ -396,10 +396,10 @@ mod tests {
         assert_eq!(c.window, Window::Paper);
         assert_eq!(c.lif_span_s, EstimateConfig::DEFAULT_LIF_SPAN_S);
         assert!(toml::from_str::<EstimateConfig>("lif_windw = 3").is_err());
-        assert!(EstimateConfig::from_toml_str("lif_windw = 3").is_err());
-        assert!(EstimateConfig::from_toml_str("forgetting = 2.0").is_err());
+        assert!(EstimateConfig::from_toml("lif_windw = 3").is_err());
+        assert!(EstimateConfig::from_toml("forgetting = 2.0").is_err());
         let d = EstimateConfig::default();
-        assert_eq!(EstimateConfig::from_toml_str(&d.to_toml()).unwrap(), d);
+        assert_eq!(EstimateConfig::from_toml(&d.to_toml()).unwrap(), d);
         let back: EstimateConfig =
             serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
         assert_eq!(back, c);
