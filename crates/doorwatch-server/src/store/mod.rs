@@ -1,0 +1,211 @@
+//! The SQLite history: one file, WAL journal, `synchronous=FULL`.
+//!
+//! A transaction is on disk (the WAL fsynced) when `COMMIT` returns, so an operation
+//! acknowledged after its commit survives a crash of the process (`kill -9`) and of the
+//! machine. A single writer thread owns the write connection and commits every request
+//! waiting at that moment in one transaction (group commit: one fsync for the batch),
+//! then answers each request. Readers use a small pool of read-only connections.
+//!
+//! One concern per file:
+//! - [`schema`]: the migrations (`migrations/*.sql`) and opening the write connection;
+//! - [`fingerprint`]: content fingerprints (retry or conflict);
+//! - [`codec`]: the raw-samples blob;
+//! - [`views`]: the rows handed out (serde types), backend-independent;
+//! - `writer`: the writer thread and its group commit, which knows no SQL;
+//! - `write`: one batch as one SQLite transaction (operation, samples, door state row);
+//! - `queries`: the read pool and the queries;
+//! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
+//!
+//! [`Store`]'s public methods are the whole interface the service uses (submit, close,
+//! `last_seq`, `commits`, and the queries): the surface a storage trait would have.
+
+pub mod codec;
+pub mod error;
+pub mod fingerprint;
+mod queries;
+pub mod schema;
+pub mod views;
+mod write;
+mod writer;
+
+pub use codec::{decode_strokes, encode_strokes};
+pub use error::{BatchError, StoreError};
+pub use fingerprint::fingerprint;
+pub use schema::{MIGRATIONS, migrate};
+pub use views::{
+    Counts, DoorSummary, LatestOperation, OperationDetail, OperationSummary, OpsQuery, Origin,
+    SixParams, StoredLimits, Totals, Written, train_of,
+};
+pub use writer::Answer;
+
+use doorwatch::Operation;
+use doorwatch::diagnose::Diagnosis;
+use error::sql;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// The history store: a writer thread (group commit) and a pool of readers.
+pub struct Store {
+    path: PathBuf,
+    writer: writer::Writer,
+    readers: queries::Readers,
+}
+
+impl Store {
+    /// Opens the database at `path` (created if missing), migrates it, and starts the
+    /// writer thread. `keep_samples`: also store the raw samples of new operations.
+    /// `max_batch`: the most operations one group commit takes.
+    pub fn open(path: &Path, keep_samples: bool, max_batch: usize) -> Result<Store, StoreError> {
+        let mut conn = schema::open_writer(path)?;
+        let last: i64 = conn
+            .query_row("SELECT COALESCE(max(seq), 0) FROM operations", [], |r| {
+                r.get(0)
+            })
+            .map_err(sql(path))?;
+        let wpath = path.to_path_buf();
+        let writer = writer::Writer::spawn(path, last, max_batch, move |batch| {
+            write::write_batch(&mut conn, &wpath, batch, keep_samples)
+        })?;
+        Ok(Store {
+            path: path.to_path_buf(),
+            writer,
+            readers: queries::Readers::default(),
+        })
+    }
+
+    /// The database file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The `seq` of the newest committed operation (0 when empty): changes exactly when
+    /// something new is stored. The dashboard polls it.
+    pub fn last_seq(&self) -> i64 {
+        self.writer.last_seq()
+    }
+
+    /// The number of group commits since the store was opened.
+    pub fn commits(&self) -> i64 {
+        self.writer.commits()
+    }
+
+    /// Queues one diagnosed operation for the writer. The receiver resolves after the
+    /// transaction holding it has committed (or failed): only then may the sender be
+    /// acknowledged.
+    pub fn submit(&self, op: Arc<Operation>, diagnosis: Diagnosis, origin: Origin) -> Answer {
+        self.writer.submit(op, diagnosis, origin)
+    }
+
+    /// Stops accepting writes, lets the writer finish what is queued, and waits for it.
+    pub fn close(&self) {
+        self.writer.close();
+    }
+}
+
+impl Drop for Store {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+/// Fixtures of the store's unit tests.
+#[cfg(test)]
+pub(crate) mod testutil {
+    use doorwatch::{Operation, Stroke, Strokes};
+    use std::path::PathBuf;
+
+    pub(crate) fn temp(name: &str) -> PathBuf {
+        let p = std::env::temp_dir().join(format!("doorwatch-store-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).expect("temp dir");
+        p.join("t.sqlite")
+    }
+
+    pub(crate) fn op(id: &str) -> Operation {
+        let n = 60;
+        let t: Vec<f64> = (0..n).map(|k| k as f64 * 0.05).collect();
+        let a: Vec<f64> = t.iter().map(|x| x * x * x + x).collect();
+        let s = Stroke {
+            time_s: t.clone(),
+            current_a: t.iter().map(|x| 1.0 + x).collect(),
+            voltage_v: vec![24.0; n],
+            angle_rad: a,
+        };
+        let mut close = s.clone();
+        close.angle_rad.iter_mut().for_each(|v| *v = -*v);
+        Operation {
+            operation_id: id.into(),
+            door_id: "T01-D1".into(),
+            profile_s: 3.0,
+            label: None,
+            strokes: Strokes { open: s, close },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testutil::{op, temp};
+    use super::*;
+    use crate::fake::FakeDiagnoser;
+    use doorwatch::diagnose::Diagnoser;
+    use rusqlite::Connection;
+
+    #[test]
+    fn queued_writes_share_commits_and_each_is_answered_after_its_commit() {
+        let path = temp("group");
+        let store = Store::open(&path, true, 256).expect("open");
+        let f = FakeDiagnoser::default();
+        let jobs = 80;
+        // Build everything first, then queue it in a tight loop: the writer's first
+        // commit cannot finish before the rest are queued.
+        let prepared: Vec<_> = (0..jobs)
+            .map(|k| {
+                let o = op(&k.to_string());
+                let d = f.diagnose(&o);
+                (Arc::new(o), d)
+            })
+            .collect();
+        let rxs: Vec<_> = prepared
+            .into_iter()
+            .map(|(o, d)| store.submit(o, d, Origin::Http))
+            .collect();
+        let mut seqs = Vec::new();
+        for rx in rxs {
+            let w = rx.blocking_recv().expect("answered").expect("stored");
+            assert!(!w.duplicate);
+            // Answered ⇒ committed: visible to a fresh connection.
+            let c = Connection::open(&path).expect("reader");
+            let n: i64 = c
+                .query_row(
+                    "SELECT count(*) FROM operations WHERE seq = ?1",
+                    [w.seq],
+                    |r| r.get(0),
+                )
+                .expect("count");
+            assert_eq!(n, 1);
+            seqs.push(w.seq);
+        }
+        assert!(
+            seqs.windows(2).all(|w| w[0] < w[1]),
+            "stored in submission order"
+        );
+        let commits = store.commits();
+        assert!(
+            commits >= 1 && commits < jobs,
+            "{commits} commits for {jobs} queued writes"
+        );
+        assert_eq!(store.last_seq(), *seqs.last().expect("seq"));
+        // A duplicate in the same queue is answered with the first copy.
+        let o = op("0");
+        let d = f.diagnose(&o);
+        let w = store
+            .submit(Arc::new(o), d, Origin::Mqtt)
+            .blocking_recv()
+            .expect("answer")
+            .expect("dup");
+        assert!(w.duplicate);
+        assert_eq!(w.seq, seqs[0]);
+        assert_eq!(store.totals().expect("totals").operations, jobs);
+    }
+}

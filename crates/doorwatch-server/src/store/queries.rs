@@ -1,0 +1,275 @@
+//! The read side: a small pool of read-only connections (WAL lets them run beside the
+//! writer) and the queries of the API and the dashboard, each answering with
+//! [`super::views`] types.
+
+use super::Store;
+use super::codec::decode_strokes;
+use super::error::{StoreError, sql};
+use super::schema::BUSY_TIMEOUT;
+use super::views::{
+    Counts, DoorSummary, LatestOperation, OperationDetail, OperationSummary, OpsQuery, SixParams,
+    StoredLimits, Totals,
+};
+use crate::time::format_rfc3339_ms;
+use doorwatch::diagnose::{Diagnosis, Verdict};
+use rusqlite::{Connection, OpenFlags, OptionalExtension, params};
+use std::sync::Mutex;
+
+/// Idle read-only connections kept for reuse (at most [`POOL`]).
+#[derive(Default)]
+pub(crate) struct Readers(Mutex<Vec<Connection>>);
+
+/// The most idle read connections kept.
+const POOL: usize = 8;
+
+impl Store {
+    fn read<R>(&self, f: impl FnOnce(&Connection) -> rusqlite::Result<R>) -> Result<R, StoreError> {
+        let e = sql(&self.path);
+        let conn = self
+            .readers
+            .0
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .pop();
+        let conn = match conn {
+            Some(c) => c,
+            None => {
+                let c = Connection::open_with_flags(
+                    &self.path,
+                    OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+                )
+                .map_err(&e)?;
+                c.busy_timeout(BUSY_TIMEOUT).map_err(&e)?;
+                c
+            }
+        };
+        let out = f(&conn).map_err(&e);
+        let mut pool = self.readers.0.lock().unwrap_or_else(|p| p.into_inner());
+        if pool.len() < POOL {
+            pool.push(conn);
+        }
+        out
+    }
+
+    /// Totals for `/health`.
+    pub fn totals(&self) -> Result<Totals, StoreError> {
+        self.read(|c| {
+            let (doors, operations) = c.query_row(
+                "SELECT count(*), COALESCE(sum(operations), 0) FROM doors",
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?)),
+            )?;
+            let with_samples = c.query_row("SELECT count(*) FROM samples", [], |r| r.get(0))?;
+            Ok(Totals {
+                operations,
+                doors,
+                with_samples,
+            })
+        })
+    }
+
+    /// Every door with its latest verdict and counts, by door id.
+    pub fn doors(&self) -> Result<Vec<DoorSummary>, StoreError> {
+        self.read(|c| {
+            let mut st = c.prepare_cached(
+                "SELECT door_id, train, operations, healthy, fault, undetermined, last_seq,
+                        last_operation_id, last_received_ms, last_verdict, last_class
+                 FROM doors ORDER BY door_id",
+            )?;
+            let rows = st.query_map([], |r| {
+                Ok(DoorSummary {
+                    door_id: r.get(0)?,
+                    train: r.get(1)?,
+                    counts: Counts {
+                        operations: r.get(2)?,
+                        healthy: r.get(3)?,
+                        fault: r.get(4)?,
+                        undetermined: r.get(5)?,
+                    },
+                    latest: LatestOperation {
+                        seq: r.get(6)?,
+                        operation_id: r.get(7)?,
+                        received_at: format_rfc3339_ms(r.get(8)?),
+                        verdict: verdict_of(&r.get::<_, String>(9)?, 9)?,
+                        class: r.get(10)?,
+                    },
+                })
+            })?;
+            rows.collect()
+        })
+    }
+
+    /// One door's summary, if it has operations.
+    pub fn door(&self, door_id: &str) -> Result<Option<DoorSummary>, StoreError> {
+        Ok(self.doors()?.into_iter().find(|d| d.door_id == door_id))
+    }
+
+    /// Whether the door has any stored operation.
+    pub fn has_door(&self, door_id: &str) -> Result<bool, StoreError> {
+        self.read(|c| {
+            c.query_row("SELECT 1 FROM doors WHERE door_id = ?1", [door_id], |_| {
+                Ok(())
+            })
+            .optional()
+            .map(|o| o.is_some())
+        })
+    }
+
+    /// A door's operations, oldest first (see [`OpsQuery`]).
+    pub fn door_operations(
+        &self,
+        door_id: &str,
+        q: OpsQuery,
+    ) -> Result<Vec<OperationSummary>, StoreError> {
+        let order = if q.latest { "DESC" } else { "ASC" };
+        let text = format!(
+            "SELECT {SUMMARY_COLUMNS} FROM operations o
+             WHERE door_id = ?1 AND seq > ?2 AND received_ms >= ?3
+             ORDER BY seq {order} LIMIT ?4"
+        );
+        let mut rows = self.read(|c| {
+            let mut st = c.prepare_cached(&text)?;
+            let rows = st.query_map(
+                params![
+                    door_id,
+                    q.after_seq.unwrap_or(i64::MIN),
+                    q.since_ms.unwrap_or(i64::MIN),
+                    q.limit as i64
+                ],
+                summary_row,
+            )?;
+            rows.collect::<rusqlite::Result<Vec<_>>>()
+        })?;
+        if q.latest {
+            rows.reverse();
+        }
+        Ok(rows)
+    }
+
+    /// Fault verdicts, newest first: at most `limit`, received at or after `since_ms`,
+    /// of one door if `door_id` is given.
+    pub fn alarms(
+        &self,
+        since_ms: Option<i64>,
+        door_id: Option<&str>,
+        limit: usize,
+    ) -> Result<Vec<OperationSummary>, StoreError> {
+        let text = format!(
+            "SELECT {SUMMARY_COLUMNS} FROM operations o
+             WHERE verdict = 'fault' AND received_ms >= ?1 AND (?2 IS NULL OR door_id = ?2)
+             ORDER BY seq DESC LIMIT ?3"
+        );
+        self.read(|c| {
+            let mut st = c.prepare_cached(&text)?;
+            let rows = st.query_map(
+                params![since_ms.unwrap_or(i64::MIN), door_id, limit as i64],
+                summary_row,
+            )?;
+            rows.collect()
+        })
+    }
+
+    /// One operation in full, or `None` if it is not stored.
+    pub fn operation(
+        &self,
+        door_id: &str,
+        operation_id: &str,
+    ) -> Result<Option<OperationDetail>, StoreError> {
+        let text = format!(
+            "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data
+             FROM operations o LEFT JOIN samples s ON s.seq = o.seq
+             WHERE o.door_id = ?1 AND o.operation_id = ?2"
+        );
+        let row = self.read(|c| {
+            let mut st = c.prepare_cached(&text)?;
+            st.query_row(params![door_id, operation_id], |r| {
+                Ok((
+                    summary_row(r)?,
+                    r.get::<_, String>(23)?,
+                    r.get::<_, Option<i64>>(24)?,
+                    r.get::<_, Option<i64>>(25)?,
+                    r.get::<_, Option<Vec<u8>>>(26)?,
+                ))
+            })
+            .optional()
+        })?;
+        let Some((summary, diag, open_n, close_n, data)) = row else {
+            return Ok(None);
+        };
+        let corrupt = |message: String| StoreError::Corrupt {
+            path: self.path.clone(),
+            what: format!("{door_id}/{operation_id}"),
+            message,
+        };
+        let diagnosis: Diagnosis =
+            serde_json::from_str(&diag).map_err(|e| corrupt(format!("diagnosis: {e}")))?;
+        let samples = match (open_n, close_n, data) {
+            (Some(o), Some(c), Some(d)) => {
+                Some(decode_strokes(o.max(0) as usize, c.max(0) as usize, &d).map_err(corrupt)?)
+            }
+            _ => None,
+        };
+        Ok(Some(OperationDetail {
+            summary,
+            diagnosis,
+            samples,
+        }))
+    }
+}
+
+const SUMMARY_COLUMNS: &str = "o.seq, o.door_id, o.operation_id, o.received_ms, o.source,
+    o.profile_s, o.label, o.verdict, o.class, o.reason, o.spe, o.t2, o.phi,
+    o.spe_limit, o.t2_limit, o.phi_limit,
+    o.j_c, o.alpha_c, o.beta_c, o.j_o, o.alpha_o, o.beta_o, o.top_contributor";
+
+fn verdict_of(s: &str, col: usize) -> rusqlite::Result<Verdict> {
+    match s {
+        "healthy" => Ok(Verdict::Healthy),
+        "fault" => Ok(Verdict::Fault),
+        "undetermined" => Ok(Verdict::Undetermined),
+        other => Err(rusqlite::Error::FromSqlConversionFailure(
+            col,
+            rusqlite::types::Type::Text,
+            format!("unknown verdict `{other}`").into(),
+        )),
+    }
+}
+
+fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
+    let p: [Option<f64>; 6] = [
+        r.get(16)?,
+        r.get(17)?,
+        r.get(18)?,
+        r.get(19)?,
+        r.get(20)?,
+        r.get(21)?,
+    ];
+    let params = match p {
+        [Some(a), Some(b), Some(c), Some(d), Some(e), Some(f)] => {
+            Some(SixParams::from_array([a, b, c, d, e, f]))
+        }
+        _ => None,
+    };
+    Ok(OperationSummary {
+        seq: r.get(0)?,
+        door_id: r.get(1)?,
+        operation_id: r.get(2)?,
+        received_at: format_rfc3339_ms(r.get(3)?),
+        source: r.get(4)?,
+        profile_s: r.get(5)?,
+        label: r.get(6)?,
+        verdict: verdict_of(&r.get::<_, String>(7)?, 7)?,
+        class: r.get(8)?,
+        reason: r.get(9)?,
+        spe: r.get(10)?,
+        t2: r.get(11)?,
+        phi: r.get(12)?,
+        limits: StoredLimits {
+            spe: r.get(13)?,
+            t2: r.get(14)?,
+            phi: r.get(15)?,
+        },
+        params,
+        top_contributor: r.get(22)?,
+    })
+}

@@ -1,0 +1,93 @@
+//! The schema: migrations as SQL files (`migrations/NNNN_name.sql`), opening the write
+//! connection (WAL, `synchronous=FULL`) and bringing a database up to date.
+
+use super::error::{StoreError, sql};
+use rusqlite::Connection;
+use std::path::Path;
+
+/// The schema, one migration per version. Version `k` (1-based) is
+/// `MIGRATIONS[k - 1]`; a database at version `v` gets every later migration, each in
+/// its own transaction together with the update of `schema_version`.
+pub const MIGRATIONS: &[&str] = &[include_str!("migrations/0001_init.sql")];
+
+/// How long a connection waits for a lock before it gives up.
+pub(crate) const BUSY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Opens (creating if needed) the database and brings its schema up to date.
+pub(crate) fn open_writer(path: &Path) -> Result<Connection, StoreError> {
+    let e = sql(path);
+    let conn = Connection::open(path).map_err(&e)?;
+    conn.busy_timeout(BUSY_TIMEOUT).map_err(&e)?;
+    let mode: String = conn
+        .query_row("PRAGMA journal_mode=WAL", [], |r| r.get(0))
+        .map_err(&e)?;
+    if !mode.eq_ignore_ascii_case("wal") {
+        return Err(StoreError::NotWal {
+            path: path.to_path_buf(),
+            mode,
+        });
+    }
+    conn.execute_batch("PRAGMA synchronous=FULL; PRAGMA foreign_keys=ON;")
+        .map_err(&e)?;
+    migrate(&conn, path)?;
+    Ok(conn)
+}
+
+/// Applies the migrations the database lacks. Returns the version it is at.
+pub fn migrate(conn: &Connection, path: &Path) -> Result<i64, StoreError> {
+    let e = sql(path);
+    conn.execute_batch("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)")
+        .map_err(&e)?;
+    let known = MIGRATIONS.len() as i64;
+    loop {
+        let tx = conn.unchecked_transaction().map_err(&e)?;
+        let found: Option<i64> = tx
+            .query_row("SELECT max(version) FROM schema_version", [], |r| r.get(0))
+            .map_err(&e)?;
+        let found = found.unwrap_or(0);
+        if found > known {
+            return Err(StoreError::TooNew {
+                path: path.to_path_buf(),
+                found,
+                known,
+            });
+        }
+        if found == known {
+            return Ok(found);
+        }
+        tx.execute_batch(MIGRATIONS[found as usize]).map_err(&e)?;
+        tx.execute("DELETE FROM schema_version", []).map_err(&e)?;
+        tx.execute(
+            "INSERT INTO schema_version (version) VALUES (?1)",
+            [found + 1],
+        )
+        .map_err(&e)?;
+        tx.commit().map_err(&e)?;
+        tracing::info!(path = %path.display(), version = found + 1, "schema migrated");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::testutil::temp;
+
+    #[test]
+    fn migrations_are_idempotent_and_a_newer_file_is_refused() {
+        let path = temp("migrate");
+        drop(open_writer(&path).expect("create"));
+        let c = open_writer(&path).expect("reopen");
+        assert_eq!(migrate(&c, &path).expect("again"), MIGRATIONS.len() as i64);
+        let n: i64 = c
+            .query_row("SELECT count(*) FROM schema_version", [], |r| r.get(0))
+            .expect("n");
+        assert_eq!(n, 1);
+        c.execute("UPDATE schema_version SET version = 99", [])
+            .expect("bump");
+        drop(c);
+        match open_writer(&path) {
+            Err(StoreError::TooNew { found: 99, .. }) => {}
+            other => panic!("expected TooNew, got {:?}", other.err()),
+        }
+    }
+}

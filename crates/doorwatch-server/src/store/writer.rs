@@ -1,0 +1,221 @@
+//! The writer thread and its group commit. Requests queue on a channel; the thread takes
+//! every request waiting at that moment (at most `max_batch`) into one transaction — one
+//! fsync for the whole batch — and answers each request only after that transaction has
+//! committed. A failed transaction is rolled back whole and every request in it is
+//! answered with the same [`BatchError`] (nothing acknowledged, nothing half-written).
+//!
+//! The thread knows nothing of SQL: it is handed the function that writes one batch
+//! ([`super::write::write_batch`] for SQLite).
+
+use super::error::{BatchError, StoreError};
+use super::views::{Origin, Written};
+use super::write::BatchResult;
+use doorwatch::Operation;
+use doorwatch::diagnose::Diagnosis;
+use std::path::Path;
+use std::sync::atomic::{AtomicI64, Ordering};
+use std::sync::{Arc, Mutex, mpsc};
+use std::thread::JoinHandle;
+
+/// One queued write: a diagnosed operation and where to send the answer.
+pub(crate) struct WriteJob {
+    pub(crate) op: Arc<Operation>,
+    pub(crate) diagnosis: Diagnosis,
+    pub(crate) origin: Origin,
+    reply: tokio::sync::oneshot::Sender<Result<Written, StoreError>>,
+}
+
+/// The receiving end of one write: resolves after its transaction committed or failed.
+pub type Answer = tokio::sync::oneshot::Receiver<Result<Written, StoreError>>;
+
+/// The writer thread, its queue and its counters.
+pub(crate) struct Writer {
+    jobs: Mutex<Option<mpsc::Sender<WriteJob>>>,
+    thread: Mutex<Option<JoinHandle<()>>>,
+    last_seq: Arc<AtomicI64>,
+    commits: Arc<AtomicI64>,
+}
+
+impl Writer {
+    /// Starts the thread. `last_seq`: the newest stored `seq` (0 when empty); `write`:
+    /// writes and commits one batch.
+    pub(crate) fn spawn<F>(
+        path: &Path,
+        last_seq: i64,
+        max_batch: usize,
+        write: F,
+    ) -> Result<Writer, StoreError>
+    where
+        F: FnMut(&[WriteJob]) -> Result<BatchResult, BatchError> + Send + 'static,
+    {
+        let last_seq = Arc::new(AtomicI64::new(last_seq));
+        let commits = Arc::new(AtomicI64::new(0));
+        let (tx, rx) = mpsc::channel::<WriteJob>();
+        let thread = {
+            let last_seq = last_seq.clone();
+            let commits = commits.clone();
+            std::thread::Builder::new()
+                .name("doorwatch-db-writer".into())
+                .spawn(move || group_commit(rx, max_batch.max(1), write, &last_seq, &commits))
+                .map_err(|source| StoreError::Spawn {
+                    path: path.to_path_buf(),
+                    source,
+                })?
+        };
+        Ok(Writer {
+            jobs: Mutex::new(Some(tx)),
+            thread: Mutex::new(Some(thread)),
+            last_seq,
+            commits,
+        })
+    }
+
+    /// The `seq` of the newest committed operation.
+    pub(crate) fn last_seq(&self) -> i64 {
+        self.last_seq.load(Ordering::Acquire)
+    }
+
+    /// The number of group commits so far.
+    pub(crate) fn commits(&self) -> i64 {
+        self.commits.load(Ordering::Relaxed)
+    }
+
+    /// Queues one write.
+    pub(crate) fn submit(
+        &self,
+        op: Arc<Operation>,
+        diagnosis: Diagnosis,
+        origin: Origin,
+    ) -> Answer {
+        let (reply, rx) = tokio::sync::oneshot::channel();
+        let job = WriteJob {
+            op,
+            diagnosis,
+            origin,
+            reply,
+        };
+        let guard = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+        match guard.as_ref() {
+            Some(tx) => {
+                if let Err(mpsc::SendError(job)) = tx.send(job) {
+                    let _ = job.reply.send(Err(StoreError::WriterGone));
+                }
+            }
+            None => {
+                let _ = job.reply.send(Err(StoreError::WriterGone));
+            }
+        }
+        rx
+    }
+
+    /// Stops accepting writes, lets the thread finish what is queued, and waits for it.
+    pub(crate) fn close(&self) {
+        self.jobs.lock().unwrap_or_else(|p| p.into_inner()).take();
+        if let Some(h) = self.thread.lock().unwrap_or_else(|p| p.into_inner()).take() {
+            let _ = h.join();
+        }
+    }
+}
+
+/// The thread's loop: take every job waiting, write them in one transaction, then answer
+/// each.
+fn group_commit<F>(
+    rx: mpsc::Receiver<WriteJob>,
+    max_batch: usize,
+    mut write: F,
+    last_seq: &AtomicI64,
+    commits: &AtomicI64,
+) where
+    F: FnMut(&[WriteJob]) -> Result<BatchResult, BatchError>,
+{
+    while let Ok(first) = rx.recv() {
+        let mut batch = vec![first];
+        while batch.len() < max_batch {
+            match rx.try_recv() {
+                Ok(j) => batch.push(j),
+                Err(_) => break,
+            }
+        }
+        match write(&batch) {
+            Ok((results, newest)) => {
+                commits.fetch_add(1, Ordering::Relaxed);
+                if let Some(seq) = newest {
+                    last_seq.fetch_max(seq, Ordering::AcqRel);
+                }
+                tracing::debug!(batch = batch.len(), "group commit");
+                for (job, res) in batch.into_iter().zip(results) {
+                    let _ = job.reply.send(res);
+                }
+            }
+            Err(e) => {
+                tracing::error!(error = %e, batch = batch.len(), "transaction failed; batch rolled back");
+                let cause = Arc::new(e);
+                let operations = batch.len();
+                for job in batch {
+                    let _ = job.reply.send(Err(StoreError::Batch {
+                        operations,
+                        cause: cause.clone(),
+                    }));
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fake::FakeDiagnoser;
+    use crate::store::testutil::op;
+    use doorwatch::diagnose::Diagnoser;
+
+    #[test]
+    fn a_failed_batch_answers_every_job_with_one_shared_cause() {
+        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 64, |batch: &[WriteJob]| {
+            Err(BatchError::Corrupt {
+                path: "x.sqlite".into(),
+                what: format!("{} jobs", batch.len()),
+                message: "refused by the test".into(),
+            })
+        })
+        .expect("spawn");
+        let f = FakeDiagnoser::default();
+        let answers: Vec<_> = (0..5)
+            .map(|k| {
+                let o = op(&k.to_string());
+                let d = f.diagnose(&o);
+                writer.submit(Arc::new(o), d, Origin::Http)
+            })
+            .collect();
+        let mut causes = Vec::new();
+        for a in answers {
+            match a.blocking_recv().expect("answered") {
+                Err(StoreError::Batch { operations, cause }) => {
+                    assert!((1..=5).contains(&operations));
+                    assert!(matches!(*cause, BatchError::Corrupt { .. }));
+                    causes.push(cause);
+                }
+                other => panic!("expected a batch error, got {other:?}"),
+            }
+        }
+        let e = StoreError::Batch {
+            operations: 2,
+            cause: causes[0].clone(),
+        };
+        assert!(
+            e.to_string().starts_with(
+                "group commit of 2 operation(s) rolled back: database x.sqlite: stored row"
+            ),
+            "{e}"
+        );
+        assert_eq!(writer.commits(), 0);
+        assert_eq!(writer.last_seq(), 0);
+        writer.close();
+        let late = op("late");
+        let d = f.diagnose(&late);
+        let gone = writer
+            .submit(Arc::new(late), d, Origin::Http)
+            .blocking_recv();
+        assert!(matches!(gone, Ok(Err(StoreError::WriterGone))));
+    }
+}
