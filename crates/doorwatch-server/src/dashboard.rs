@@ -13,12 +13,12 @@
 
 use crate::service::Service;
 use crate::store::{DoorSummary, OperationSummary, OpsQuery, SixParams, StoreError};
-use crate::svg::{HLine, Series, Style, bars, chart, esc};
 use axum::extract::{Path, State};
 use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use doorwatch::Stroke;
 use doorwatch::diagnose::{OperationParams, Verdict};
+use doorwatch_chart::{HLine, Series, Style, bars, chart, esc};
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::sync::Arc;

@@ -14,7 +14,6 @@ pub mod payload;
 pub mod server;
 pub mod service;
 pub mod store;
-pub mod svg;
 pub mod time;
 
 pub use server::{Server, router};

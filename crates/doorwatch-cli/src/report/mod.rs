@@ -6,8 +6,6 @@
 //! (one per identification method), `traces.svg` (one opening stroke per class: current,
 //! speed and power-change rate), `index.html`.
 
-mod svg;
-
 use anyhow::Context;
 use doorwatch::Operation;
 use doorwatch::dataset::Direction;
@@ -16,10 +14,10 @@ use doorwatch::diagnose::evaluate::{
 };
 use doorwatch::diagnose::{DoorModel, OperationParams};
 use doorwatch::identify::FeatureScratch;
+use doorwatch_chart::{Axes, PALETTE, Svg, esc, legend};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
-use svg::{Axes, PALETTE, Svg, esc, legend};
 
 fn colour(e: &Evaluation, class: &str) -> &'static str {
     let i = e.classes.iter().position(|c| c == class).unwrap_or(0);
