@@ -1,23 +1,10 @@
-//! Small server-side SVG charts for the dashboard: line and point series on linear
-//! axes with "nice" ticks, horizontal limit lines, and horizontal bars.
+//! A line/point chart for inlining in HTML: series on linear axes with nice ticks,
+//! horizontal limit lines, a legend. Styled by the page's CSS classes (`chart`, `ct`,
+//! `plot`, `grid`, `tick`, `axis`, `limit`, `limtext`, `series`, `legend`, `empty`).
 
+use crate::esc;
+use crate::ticks::{fmt_tick, ticks};
 use std::fmt::Write;
-
-/// Escapes text for HTML and SVG.
-pub fn esc(s: &str) -> String {
-    let mut o = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => o.push_str("&amp;"),
-            '<' => o.push_str("&lt;"),
-            '>' => o.push_str("&gt;"),
-            '"' => o.push_str("&quot;"),
-            '\'' => o.push_str("&#39;"),
-            c => o.push(c),
-        }
-    }
-    o
-}
 
 /// How a series is drawn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,39 +41,6 @@ pub struct HLine {
     pub label: String,
     /// CSS colour.
     pub color: String,
-}
-
-/// "Nice" tick positions covering `[lo, hi]`, about `n` of them.
-pub fn ticks(lo: f64, hi: f64, n: usize) -> (Vec<f64>, f64) {
-    let span = (hi - lo).abs().max(f64::MIN_POSITIVE);
-    let raw = span / n.max(1) as f64;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
-        .iter()
-        .map(|m| m * mag)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * mag);
-    let first = (lo / step).ceil() * step;
-    let mut t = Vec::new();
-    let mut v = first;
-    while v <= hi + step * 1e-9 && t.len() < 50 {
-        t.push(if v.abs() < step * 1e-9 { 0.0 } else { v });
-        v += step;
-    }
-    (t, step)
-}
-
-/// Formats a tick label with as many decimals as the step needs.
-pub fn fmt_tick(v: f64, step: f64) -> String {
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if !(1e-3..1e5).contains(&a) {
-        return format!("{v:.1e}");
-    }
-    let dec = (-step.log10().floor()).max(0.0) as usize;
-    format!("{v:.dec$}", dec = dec.min(6))
 }
 
 /// A chart of `series` and limit lines, `w`×`h` pixels.
@@ -249,73 +203,9 @@ pub fn chart(
     svg
 }
 
-/// Horizontal bars of `(label, value)`; the largest value spans the width.
-pub fn bars(title: &str, items: &[(String, f64)], w: f64) -> String {
-    let row = 22.0;
-    let h = 30.0 + row * items.len() as f64;
-    let (ml, mr) = (80.0, 70.0);
-    let max = items
-        .iter()
-        .map(|(_, v)| v.abs())
-        .filter(|v| v.is_finite())
-        .fold(0.0, f64::max);
-    let mut svg = String::new();
-    let _ = write!(
-        svg,
-        r#"<svg class="chart bars" viewBox="0 0 {w} {h}" width="{w}" height="{h}" role="img" aria-label="{t}"><title>{t}</title><text class="ct" x="8" y="16">{t}</text>"#,
-        t = esc(title)
-    );
-    let top = items
-        .iter()
-        .enumerate()
-        .filter(|(_, (_, v))| v.is_finite())
-        .max_by(|a, b| a.1.1.abs().total_cmp(&b.1.1.abs()))
-        .map(|(k, _)| k);
-    for (k, (name, v)) in items.iter().enumerate() {
-        let y = 26.0 + row * k as f64;
-        let len = if max > 0.0 && v.is_finite() {
-            v.abs() / max * (w - ml - mr)
-        } else {
-            0.0
-        };
-        let cls = if Some(k) == top { "bar top" } else { "bar" };
-        let _ = write!(
-            svg,
-            r#"<text class="tick" x="{}" y="{}" text-anchor="end">{}</text><rect class="{cls}" x="{ml}" y="{y}" width="{len:.1}" height="{}"/><text class="tick" x="{}" y="{}">{}</text>"#,
-            ml - 6.0,
-            y + 13.0,
-            esc(name),
-            row - 6.0,
-            ml + len + 5.0,
-            y + 13.0,
-            if v.is_finite() {
-                format!("{v:.3}")
-            } else {
-                "–".into()
-            }
-        );
-    }
-    svg.push_str("</svg>");
-    svg
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ticks_are_nice_and_cover_the_range() {
-        let (t, step) = ticks(0.0, 1.0, 5);
-        assert_eq!(step, 0.2);
-        assert_eq!(t.len(), 6);
-        // span 0.014 / 5 = 0.0028 → the next nice step is 0.005.
-        let (t, step) = ticks(0.013, 0.027, 5);
-        assert!((step - 0.005).abs() < 1e-15, "{step}");
-        assert_eq!(t.len(), 3);
-        assert!(t.iter().all(|v| (0.013..=0.027).contains(v)));
-        assert_eq!(fmt_tick(t[0], step), "0.015");
-        assert_eq!(fmt_tick(2e-5, 1e-5), "2.0e-5");
-    }
 
     #[test]
     fn charts_escape_text_and_handle_empty_and_flat_data() {
