@@ -176,7 +176,9 @@ fn json_lines_round_trip_and_unchanged_bytes_without_the_fields() {
 
 #[test]
 fn json_accepts_offsets_and_nulls_and_names_a_bad_field() {
-    let base = operation_to_json(&ops()[1]);
+    let mut plain = ops().remove(1);
+    (plain.started_at, plain.ambient_c) = (None, None);
+    let base = operation_to_json(&plain);
     let with = |extra: &str| base.replacen("\"strokes\":", &format!("{extra},\"strokes\":"), 1);
     let op = parse_operation_json(
         with(r#""started_at":"2026-01-05T08:31:12+01:00","ambient_c":null"#).as_bytes(),

@@ -217,11 +217,10 @@ where
     let threads = rayon::current_num_threads().max(1);
     let target = opts.per_thread.saturating_mul(threads as u64);
     let reader = units.reader();
-    type Scratches<R, J> = (R, J);
-    let scratches: Vec<Mutex<Scratches<<S::Reader as UnitReader<S::Unit>>::Scratch, J::Scratch>>> =
-        (0..threads + 1)
-            .map(|_| Mutex::new((Default::default(), job.scratch())))
-            .collect();
+    type ReadScratch<S> = <<S as Units>::Reader as UnitReader<<S as Units>::Unit>>::Scratch;
+    let scratches: Vec<Mutex<(ReadScratch<S>, J::Scratch)>> = (0..threads + 1)
+        .map(|_| Mutex::new((Default::default(), job.scratch())))
+        .collect();
     let process = |round: &[S::Unit]| -> Vec<Done<J::Output>> {
         round
             .par_iter()

@@ -21,8 +21,8 @@ fn operation(k: usize, doors: usize) -> Operation {
         profile_s: 1.0 + k as f64,
         label: Some("normal".into()),
         strokes: Strokes {
-            open: stroke(20 + k % 7, 1.0),
-            close: stroke(20, -1.0),
+            open: stroke(50 + k % 7, 1.0),
+            close: stroke(50, -1.0),
         },
         ..Operation::default()
     }

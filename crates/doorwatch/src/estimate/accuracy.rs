@@ -255,12 +255,15 @@ mod tests {
             (open.estimated, open.failed, open.unidentifiable),
             (3, 0, 1)
         );
-        // |errors| of J: 0, 0.1, 0.2 → median 0.1, p90 0.18.
-        assert!((open.median_err_j - 0.1).abs() < 1e-12);
-        assert!((open.p90_err_j - 0.18).abs() < 1e-12);
+        // J/Kt against J/Ke (Kt = Ke = 0.5, true J = 1): |errors| 0.5, 0.45, 0.4 → median
+        // 0.45, p90 (linear) 0.45 + 0.8 · 0.05 = 0.49; β is exact.
+        assert!((open.median_err_j - 0.45).abs() < 1e-12, "{open:?}");
+        assert!((open.p90_err_j - 0.49).abs() < 1e-12);
+        assert!(open.median_err_beta.abs() < 1e-12);
         assert!(acc[0].median_err_j.is_nan());
         let all = &acc[3];
         assert_eq!((all.estimated, all.failed, all.unidentifiable), (4, 1, 1));
-        assert!((all.median_err_j - 0.05).abs() < 1e-12);
+        // 0.5, 0.45, 0.4 and the closing stroke's 0.5 → median 0.475.
+        assert!((all.median_err_j - 0.475).abs() < 1e-12, "{all:?}");
     }
 }

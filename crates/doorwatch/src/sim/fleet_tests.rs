@@ -217,7 +217,8 @@ fn severity_ramps_to_one_over_growth_and_resets_after_the_repair() {
 
 #[test]
 fn bad_fleet_settings_are_named() {
-    let cases: [(&str, fn(&mut FleetConfig)); 6] = [
+    type Edit = fn(&mut FleetConfig);
+    let cases: [(&str, Edit); 6] = [
         ("fleet.trains", |f| f.trains = 0),
         ("fleet.start", |f| f.start = "5 January".into()),
         ("fleet.operations_per_day", |f| f.operations_per_day = 5000),

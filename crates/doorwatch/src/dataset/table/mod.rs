@@ -220,7 +220,7 @@ impl Rows<'_, '_> {
         let mut blank: Option<usize> = None;
         while pos < n {
             line += 1;
-            if line % 65536 == 0 {
+            if line.is_multiple_of(65536) {
                 progress((pos - start) as u64);
             }
             if blank.is_none()
