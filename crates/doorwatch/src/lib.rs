@@ -32,6 +32,7 @@ pub mod batch;
 pub mod dataset;
 pub mod detect;
 pub mod diagnose;
+pub mod door;
 pub mod estimate;
 pub mod identify;
 pub mod signal;

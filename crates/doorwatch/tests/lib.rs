@@ -3,6 +3,7 @@
 mod dataset;
 mod detect;
 mod diagnose;
+mod door;
 mod estimate;
 mod identify;
 mod sim;

@@ -74,6 +74,46 @@ impl<'a> DoorUnits<'a> {
     }
 }
 
+impl DoorUnits<'_> {
+    /// As [`new`](Self::new), with each door's operations in the order of their
+    /// `started_at` (unknown times first, ties in manifest order): a door's history.
+    pub fn by_time<'s>(src: &'s Source, opts: &ReadOptions) -> Result<DoorUnits<'s>, DatasetError> {
+        let mut d = DoorUnits::new(src, opts)?;
+        if let Some(f) = src.as_folder() {
+            let e = f.entries();
+            let key = |k: usize| e[k].started_at;
+            let mut units: Vec<DoorUnit> = d.units.by_ref().collect();
+            for u in &mut units {
+                if let DoorUnit::Door { entries, .. } = u {
+                    entries.sort_by_key(|&k| (key(k), k));
+                }
+            }
+            d.units = units.into_iter();
+        }
+        Ok(d)
+    }
+
+    /// Only the first `n` operations of every door (and no opening unit).
+    pub fn first(mut self, n: usize) -> Self {
+        let units: Vec<DoorUnit> = self
+            .units
+            .by_ref()
+            .filter_map(|u| match u {
+                DoorUnit::Door {
+                    door_id,
+                    mut entries,
+                } => {
+                    entries.truncate(n);
+                    Some(DoorUnit::Door { door_id, entries })
+                }
+                DoorUnit::Opening => None,
+            })
+            .collect();
+        self.units = units.into_iter();
+        self
+    }
+}
+
 /// Reads the units of a [`DoorUnits`].
 pub struct DoorReader<'a> {
     parts: [Part<'a>; 1],

@@ -48,6 +48,7 @@
 //! cuts, rules, class models). [`DoorModel::load`] refuses a file of another format or
 //! version with a message that says what to do.
 
+pub mod calibration;
 pub mod classifier;
 mod config;
 pub mod evaluate;
@@ -59,15 +60,17 @@ mod train;
 
 pub use crate::detect::Limits;
 pub use crate::estimate::{OperationParams, StrokeParams};
+pub use calibration::{DoorSeries, FleetCalibration, TemperatureModel, fit_calibration};
 pub use classifier::{CentroidModel, ClassDecision, ClassModel, SignatureClassifier};
 pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,
     TrainConfig,
 };
 pub use model::{
-    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, PaperModel, Scratch, SkippedOperation,
+    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, OLDEST_FORMAT_VERSION, PaperModel, Scratch, SkippedOperation,
     TrainingSummary,
 };
+pub(crate) use model::Prepared;
 pub use reference::{Lookup, Reference, SettingReference};
 pub use result::{Diagnoser, Diagnosis, Verdict};
 

@@ -1,6 +1,7 @@
 //! The trained door model: [`TrainConfig::fit`] (in `train.rs`) → [`DoorModel`] →
 //! [`Diagnosis`].
 
+use super::calibration::FleetCalibration;
 use super::classifier::{CentroidModel, ClassifierScratch, SignatureClassifier};
 use super::config::{Method, PaperStrokes, TrainConfig};
 use super::reference::{Lookup, Reference};
@@ -16,8 +17,11 @@ use std::path::Path;
 
 /// The `format` field of a door-model file.
 pub const FORMAT: &str = "doorwatch-door-model";
-/// The model-file version this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+/// The model-file version this build writes. Version 2 added the optional fleet
+/// calibration; version 1 files (without it) are read as they are.
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest model-file version this build reads.
+pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
 /// The label of healthy operations.
 pub(super) const NORMAL: &str = "normal";
@@ -81,6 +85,10 @@ pub(super) struct ModelFile {
     pub(super) centroid: Option<CentroidModel>,
     pub(super) paper: Option<PaperModel>,
     pub(super) training: TrainingSummary,
+    /// Fleet calibration (format version 2): temperature, between- and within-door
+    /// spreads (`doorwatch calibrate`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) calibration: Option<FleetCalibration>,
 }
 
 /// The class one identification method gives a detected fault.
@@ -129,10 +137,12 @@ pub struct DoorModel {
 }
 
 /// The result of stage 1 and the offsets, for one operation.
-struct Prepared {
-    est: OperationEstimate,
-    lookup: Lookup,
-    offsets: [f64; 6],
+pub(crate) struct Prepared {
+    pub(crate) est: OperationEstimate,
+    pub(crate) lookup: Lookup,
+    /// The offsets the detection and identification see (the fleet reference's by
+    /// default; the door's own in a history).
+    pub(crate) offsets: [f64; 6],
 }
 
 /// Estimates both strokes; an unidentifiable stroke is an error with its reason. With
@@ -336,11 +346,11 @@ impl DoorModel {
             }
         }
         match value.get("format_version").and_then(|v| v.as_u64()) {
-            Some(v) if v == u64::from(FORMAT_VERSION) => {}
+            Some(v) if (u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION)).contains(&v) => {}
             Some(v) => {
                 return Err(bad(format!(
-                    "door-model format version {v}, but this doorwatch ({}) reads version \
-                     {FORMAT_VERSION} only; retrain the model with this version \
+                    "door-model format version {v}, but this doorwatch ({}) reads versions \
+                     {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION} only; retrain the model with this version \
                      (`doorwatch train`){}",
                     env!("CARGO_PKG_VERSION"),
                     value
@@ -386,6 +396,39 @@ impl DoorModel {
                 error,
             }
         })
+    }
+
+    /// The fleet calibration, when the model has one (`doorwatch calibrate`).
+    pub fn calibration(&self) -> Option<&FleetCalibration> {
+        self.file.calibration.as_ref()
+    }
+
+    /// Sets (or clears) the fleet calibration.
+    pub fn set_calibration(&mut self, c: Option<FleetCalibration>) {
+        self.file.calibration = c;
+    }
+
+    /// The healthy reference parameters at an open/close setting (the fleet's).
+    pub fn reference_params(&self, profile_s: f64) -> [f64; 6] {
+        let r = &self.file.reference;
+        r.params(r.lookup(profile_s))
+    }
+
+    /// Per trained fault class, the mean relative offsets of its training operations
+    /// (Table 2 order): the directions a door's health index is measured along.
+    pub fn fault_directions(&self) -> Vec<(String, [f64; 6])> {
+        let Some(c) = &self.file.centroid else {
+            return Vec::new();
+        };
+        c.classes
+            .iter()
+            .map(|(name, z)| {
+                (
+                    name.clone(),
+                    std::array::from_fn(|k| c.mean[k] + c.sd[k] * z[k]),
+                )
+            })
+            .collect()
     }
 
     /// The training settings.
@@ -488,7 +531,7 @@ impl DoorModel {
         self.run(op, scratch, true)
     }
 
-    fn blank(&self, op: &Operation) -> Diagnosis {
+    pub(crate) fn blank(&self, op: &Operation) -> Diagnosis {
         Diagnosis {
             operation_id: op.operation_id.clone(),
             door_id: op.door_id.clone(),
@@ -509,7 +552,7 @@ impl DoorModel {
         }
     }
 
-    fn prepare(&self, op: &Operation, s: &mut Scratch) -> Result<Prepared, String> {
+    pub(crate) fn prepare(&self, op: &Operation, s: &mut Scratch) -> Result<Prepared, String> {
         let est = estimate_checked(&self.estimator, op, &mut s.est, false)?;
         let lookup = self.file.reference.lookup(op.profile_s);
         let offsets = self
@@ -527,18 +570,33 @@ impl DoorModel {
     }
 
     fn run(&self, op: &Operation, s: &mut Scratch, all: bool) -> (Diagnosis, Vec<MethodOutcome>) {
-        let mut d = self.blank(op);
-        let prep = match self.prepare(op, s) {
-            Ok(p) => p,
+        match self.prepare(op, s) {
+            Ok(prep) => self.assess(op, &prep, &self.file.pca, None, s, all),
             Err(reason) => {
+                let mut d = self.blank(op);
                 d.reason = Some(reason);
-                return (d, Vec::new());
+                (d, Vec::new())
             }
-        };
+        }
+    }
+
+    /// Stages 2 and 3 on prepared offsets: `pca` scores them; `forced` (when given)
+    /// replaces the detector's alarm decision (a door's commissioning test decides
+    /// instead); then identification of a fault.
+    pub(crate) fn assess(
+        &self,
+        op: &Operation,
+        prep: &Prepared,
+        pca: &PcaModel,
+        forced: Option<bool>,
+        s: &mut Scratch,
+        all: bool,
+    ) -> (Diagnosis, Vec<MethodOutcome>) {
+        let mut d = self.blank(op);
+        d.limits = pca.limits();
         d.params = Some(prep.est.params());
         d.offsets = Some(prep.offsets);
         d.reason = self.file.reference.remark(prep.lookup, op.profile_s);
-        let pca = &self.file.pca;
         let stats =
             match pca.score_with_contributions_into(&prep.offsets, &mut s.pca, &mut s.contrib) {
                 Ok(st) => st,
@@ -557,7 +615,7 @@ impl DoorModel {
             .zip(s.contrib.basis_rbc().iter().copied())
             .collect();
         d.top_contributor = vars.get(s.contrib.top).cloned();
-        if !stats.fault {
+        if !forced.unwrap_or(stats.fault) {
             d.verdict = Verdict::Healthy;
             d.class = NORMAL.into();
             return (d, Vec::new());
@@ -567,7 +625,7 @@ impl DoorModel {
         let methods: Vec<Method> = if all { self.methods() } else { vec![primary] };
         let mut outcomes = Vec::with_capacity(methods.len());
         for m in methods {
-            outcomes.push(self.identify(m, op, &prep, s));
+            outcomes.push(self.identify(m, op, prep, s));
         }
         if let Some(o) = outcomes.iter().find(|o| o.method == primary) {
             d.class = o.class.clone();

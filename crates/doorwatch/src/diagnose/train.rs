@@ -118,6 +118,7 @@ impl TrainConfig {
             centroid,
             paper,
             training: summary,
+            calibration: None,
         };
         DoorModel::from_file(file, None)
     }

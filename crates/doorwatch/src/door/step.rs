@@ -1,0 +1,323 @@
+//! One operation of a door's history: [`Fleet::step`] (the method is in the
+//! [module docs](super)).
+
+use super::fleet::{Fleet, M6, V6};
+use super::state::{DoorReport, DoorState, Phase};
+use super::trend::{hinge_fit, prognosis};
+use crate::dataset::Operation;
+use crate::diagnose::{Diagnosis, Scratch, Verdict};
+
+/// When and in what conditions an operation happened (from the operation, or from the
+/// service's receive time).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Observation {
+    /// Start of the operation, Unix seconds.
+    pub t: Option<f64>,
+    /// Ambient temperature, °C.
+    pub ambient_c: Option<f64>,
+}
+
+const SECONDS_PER_DAY: f64 = 86_400.0;
+
+fn quad(v: &V6, m: &M6) -> f64 {
+    v.dot(&(m * v))
+}
+
+fn append(reason: &mut Option<String>, text: String) {
+    *reason = Some(match reason.take() {
+        Some(r) => format!("{r}; {text}"),
+        None => text,
+    });
+}
+
+/// The coordinate-wise median of accepted log ratios.
+fn median(rows: &[[f64; 6]]) -> V6 {
+    V6::from_fn(|k, _| {
+        let mut v: Vec<f64> = rows.iter().map(|r| r[k]).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n == 0 {
+            0.0
+        } else if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    })
+}
+
+impl Fleet<'_> {
+    /// Diagnoses `op` as the next operation of the door whose state is `state`, and
+    /// advances the state. Never panics on bad data: an operation that cannot be
+    /// estimated is `undetermined` and leaves the door's reference and trend alone.
+    pub fn step(
+        &self,
+        state: &mut DoorState,
+        op: &Operation,
+        obs: Observation,
+        scratch: &mut Scratch,
+    ) -> (Diagnosis, DoorReport) {
+        state.operations = state.operations.saturating_add(1);
+        let mut report = DoorReport {
+            door_state: state.phase,
+            operations_in_reference: state.operations_in_reference,
+            health_index: None,
+            health_class: None,
+            trend: None,
+            ops_to_limit: None,
+            days_to_limit: None,
+            days_lo: None,
+            days_hi: None,
+            confidence: self.cfg.confidence,
+            trend_alarm: false,
+        };
+        let mut prep = match self.model.prepare(op, scratch) {
+            Ok(p) => p,
+            Err(reason) => {
+                let mut d = self.model.blank(op);
+                d.reason = Some(reason);
+                if let Some(t) = obs.t {
+                    state.last_t = Some(state.last_t.map_or(t, |l| l.max(t)));
+                }
+                return (d, report);
+            }
+        };
+        let params = prep.est.params().to_array();
+        let z = self.log_ratios(&params, op.profile_s, obs.ambient_c);
+        if z.iter().any(|v| !v.is_finite()) {
+            let mut d = self.model.blank(op);
+            d.reason = Some("the parameters' log ratios are not finite".into());
+            return (d, report);
+        }
+        let d = match state.phase {
+            Phase::Commissioning => self.commission(state, op, &mut prep, z, obs, scratch),
+            Phase::Monitoring => self.monitor(state, op, &mut prep, z, obs, scratch, &mut report),
+        };
+        report.operations_in_reference = match state.phase {
+            Phase::Monitoring => state.operations_in_reference,
+            Phase::Commissioning => u32::try_from(state.accepted.len()).unwrap_or(u32::MAX),
+        };
+        state.alarm_run = if d.verdict == Verdict::Fault {
+            state.alarm_run.saturating_add(1)
+        } else {
+            0
+        };
+        if let Some(t) = obs.t {
+            state.last_t = Some(state.last_t.map_or(t, |l| l.max(t)));
+        }
+        (d, report)
+    }
+
+    fn commission(
+        &self,
+        state: &mut DoorState,
+        op: &Operation,
+        prep: &mut crate::diagnose::Prepared,
+        z: V6,
+        obs: Observation,
+        s: &mut Scratch,
+    ) -> Diagnosis {
+        let v = z - self.between_mean;
+        let (k_far, d_fleet) = (0..6)
+            .map(|k| (k, v[k].abs() / self.accept_sd[k]))
+            .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        let d2_door = (state.accepted.len() >= 5).then(|| {
+            let w = z - median(&state.accepted);
+            quad(&w, &self.within_inv)
+        });
+        let fleet_ok = d_fleet <= self.accept_limit;
+        let door_ok = d2_door.is_none_or(|d| d <= self.consistency_limit);
+        prep.offsets = std::array::from_fn(|k| v[k].exp() - 1.0);
+        let accept = fleet_ok && door_ok;
+        let (mut d, _) = self
+            .model
+            .assess(op, prep, self.model.pca(), Some(!accept), s, false);
+        let n = self.cfg.commissioning_ops;
+        if accept {
+            state.accepted.push(std::array::from_fn(|k| z[k]));
+        } else {
+            state.refused = state.refused.saturating_add(1);
+        }
+        let mut text = format!(
+            "commissioning: {} of {n} operations in the door's reference",
+            state.accepted.len()
+        );
+        if !fleet_ok {
+            text.push_str(&format!(
+                "; refused: outside the fleet's healthy spread between doors ({} off by \
+                 {d_fleet:.1} sd > {:.1})",
+                crate::diagnose::OperationParams::NAMES[k_far],
+                self.accept_limit
+            ));
+        } else if let Some(dd) = d2_door.filter(|_| !door_ok) {
+            text.push_str(&format!(
+                "; refused: unlike the door's earlier operations (d² = {dd:.1} > {:.1})",
+                self.consistency_limit
+            ));
+        }
+        if state.refused as usize >= 2 * n && state.accepted.len() < n {
+            text.push_str(&format!(
+                "; {} operations refused: the door may be faulty already — inspect it",
+                state.refused
+            ));
+        }
+        append(&mut d.reason, text);
+        if state.accepted.len() >= n {
+            // The reference: the mean of the accepted operations that agree with their
+            // median (a last guard against an outlier that slipped in early).
+            let med = median(&state.accepted);
+            let good: Vec<&[f64; 6]> = state
+                .accepted
+                .iter()
+                .filter(|r| {
+                    let w = V6::from_column_slice(&r[..]) - med;
+                    quad(&w, &self.within_inv) <= self.consistency_limit
+                })
+                .collect();
+            let used: Vec<&[f64; 6]> = if good.len() >= 3 {
+                good
+            } else {
+                state.accepted.iter().collect()
+            };
+            let m = used.len() as f64;
+            state.reference = Some(std::array::from_fn(|k| {
+                used.iter().map(|r| r[k]).sum::<f64>() / m
+            }));
+            state.operations_in_reference = u32::try_from(used.len()).unwrap_or(u32::MAX);
+            state.reference_t = obs.t;
+            state.phase = Phase::Monitoring;
+            state.accepted.clear();
+            state.refused = 0;
+            state.window = vec![Default::default(); self.directions.len()];
+            state.window_t.clear();
+        }
+        d
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn monitor(
+        &self,
+        state: &mut DoorState,
+        op: &Operation,
+        prep: &mut crate::diagnose::Prepared,
+        z: V6,
+        obs: Observation,
+        s: &mut Scratch,
+        report: &mut DoorReport,
+    ) -> Diagnosis {
+        let Some(r) = state.reference else {
+            // Cannot happen through `step` (monitoring always has a reference); be safe.
+            state.recommission();
+            return self.commission(state, op, prep, z, obs, s);
+        };
+        let r = V6::from_column_slice(&r);
+        let u = V6::from_fn(|k, _| (z[k] - r[k]).exp() - 1.0);
+        prep.offsets = std::array::from_fn(|k| u[k]);
+        let (mut d, _) = self.model.assess(op, prep, self.pca, None, s, false);
+
+        // Health index along every trained fault direction, into the trend window.
+        if state.window.len() != self.directions.len() {
+            state.window = vec![Default::default(); self.directions.len()];
+        }
+        let cap = self.cfg.trend_window;
+        for (w, dir) in state.window.iter_mut().zip(&self.directions) {
+            w.push_back(dir.proj.dot(&u));
+            while w.len() > cap {
+                w.pop_front();
+            }
+        }
+        state.window_t.push_back(obs.t.unwrap_or(f64::NAN));
+        while state.window_t.len() > cap {
+            state.window_t.pop_front();
+        }
+        self.trend(state, &mut d, report);
+
+        // Drift: only a healthy verdict moves the reference, by a bounded amount.
+        if d.verdict == Verdict::Healthy {
+            if let (Some(t), Some(t0)) = (obs.t, state.reference_t) {
+                let days = ((t - t0) / SECONDS_PER_DAY).clamp(0.0, self.cfg.drift_max_days);
+                let cap = self.cfg.drift_per_day * days;
+                let moved =
+                    V6::from_fn(|k, _| (self.cfg.drift_gain * (z[k] - r[k])).clamp(-cap, cap));
+                let nr = r + moved;
+                state.reference = Some(std::array::from_fn(|k| nr[k]));
+                state.reference_t = Some(t.max(t0));
+            } else if state.reference_t.is_none() {
+                state.reference_t = obs.t;
+            }
+        }
+        d
+    }
+
+    /// The trend fit and prognosis of the highest class, and the trend alarm.
+    fn trend(&self, state: &DoorState, d: &mut Diagnosis, report: &mut DoorReport) {
+        let mut best: Option<(usize, super::trend::HingeFit)> = None;
+        for (c, w) in state.window.iter().enumerate() {
+            let y: Vec<f64> = w.iter().copied().collect();
+            let fit = match hinge_fit(&y, self.directions[c].sigma) {
+                Some(f) => f,
+                None => match y.last() {
+                    Some(&v) => super::trend::HingeFit {
+                        onset: 0,
+                        level: v,
+                        slope: 0.0,
+                        slope_se: f64::INFINITY,
+                        level_se: self.directions[c].sigma,
+                    },
+                    None => continue,
+                },
+            };
+            if best.is_none_or(|(_, b)| fit.level > b.level) {
+                best = Some((c, fit));
+            }
+        }
+        let Some((c, fit)) = best else { return };
+        let name = &self.directions[c].name;
+        report.health_index = Some(fit.level);
+        report.health_class = Some(name.clone());
+        if fit.slope_se.is_finite() {
+            report.trend = Some(fit.slope);
+        }
+        if let Some(p) = prognosis(&fit, self.cfg.limit, self.z) {
+            let rate = self.rate(state, fit.onset);
+            report.ops_to_limit = Some(p.ops_to_limit);
+            if let Some(per_day) = rate {
+                report.days_to_limit = Some(p.ops_to_limit / per_day);
+                report.days_lo = Some(p.ops_lo / per_day);
+                report.days_hi = p.ops_hi.map(|h| h / per_day);
+            }
+        }
+        let zt = self.cfg.trend_alarm_z;
+        if self.cfg.trend_alarm
+            && d.verdict == Verdict::Healthy
+            && fit.slope_se.is_finite()
+            && fit.level - zt * fit.level_se > self.cfg.trend_alarm_level
+            && fit.slope - zt * fit.slope_se > 0.0
+        {
+            d.verdict = Verdict::Fault;
+            d.class = name.clone();
+            report.trend_alarm = true;
+            append(
+                &mut d.reason,
+                format!(
+                    "trend: the {name} health index rises {:.3} per operation to {:.2} \
+                     (limit {:.2})",
+                    fit.slope, fit.level, self.cfg.limit
+                ),
+            );
+        }
+    }
+
+    /// The door's operations per day over the trend window (`None` without times).
+    fn rate(&self, state: &DoorState, _onset: usize) -> Option<f64> {
+        let t: Vec<f64> = state
+            .window_t
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
+        let (first, last) = (t.first()?, t.last()?);
+        let span = (last - first) / SECONDS_PER_DAY;
+        (t.len() >= 2 && span > 0.0).then(|| (t.len() - 1) as f64 / span)
+    }
+}

@@ -1,0 +1,292 @@
+//! Integration tests of per-door state (`doorwatch::door`) on the simulated rig: doors
+//! that differ from each other, commissioning, a fault that grows linearly, the trend
+//! and its prognosis, maintenance, determinism of the state.
+
+use doorwatch::Operation;
+use doorwatch::diagnose::{DoorModel, DoorSeries, Scratch, TrainConfig, Verdict};
+use doorwatch::door::{
+    DoorEvent, DoorHistory, DoorState, Fleet, FleetRow, HistoryConfig, Observation, Phase,
+    calibrate, calibration_row, fleet_figures,
+};
+use doorwatch::sim::{
+    Fault, FaultKind, OperationSpec, PlanOptions, SimConfig, Simulator, door_ids, operation_seed,
+};
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+const KT: f64 = 0.2024;
+/// Six hours between a door's operations (a thinned history).
+const STEP_S: f64 = 6.0 * 3600.0;
+
+fn rig(operations: usize, seed: u64) -> Vec<Operation> {
+    let sim = Simulator::new(SimConfig::default()).expect("sim");
+    let specs = PlanOptions {
+        operations,
+        mix: vec![("normal".into(), 6.0), ("roller".into(), 1.0), ("nut".into(), 1.0)],
+        severity: [0.5, 1.0],
+        doors: door_ids("3", "R-D").expect("doors"),
+        seed,
+        ..PlanOptions::default()
+    }
+    .build()
+    .expect("plan");
+    specs
+        .par_iter()
+        .enumerate()
+        .map(|(k, s)| {
+            let (mut op, _, ans) = sim
+                .simulate_operation(s, operation_seed(seed, k as u64))
+                .expect("simulate");
+            op.label = Some(ans.label);
+            op
+        })
+        .collect()
+}
+
+fn model() -> &'static DoorModel {
+    static M: OnceLock<DoorModel> = OnceLock::new();
+    M.get_or_init(|| {
+        let mut cfg = TrainConfig::default();
+        cfg.estimate.torque_constant = KT;
+        cfg.fit(&rig(96, 301)).expect("training")
+    })
+}
+
+/// One door's operation `k` of a fleet: doors differ by `door_sigma`; `fault` gives the
+/// fault kind and severity at `k`.
+struct Door {
+    id: String,
+    fault: Option<(FaultKind, fn(usize) -> f64)>,
+}
+
+/// A fleet history: per door, its operations with their severity, in time order.
+fn fleet(doors: &[Door], ops: usize, seed: u64) -> Vec<Vec<(Operation, f64, f64)>> {
+    let mut cfg = SimConfig::default();
+    cfg.variation.door_sigma = 0.12;
+    let sim = Simulator::new(cfg).expect("sim");
+    doors
+        .par_iter()
+        .enumerate()
+        .map(|(d, door)| {
+            (0..ops)
+                .map(|k| {
+                    let sev = door.fault.map_or(0.0, |(_, f)| f(k).clamp(0.0, 1.0));
+                    let fault = door
+                        .fault
+                        .filter(|_| sev > 0.0)
+                        .map(|(kind, _)| Fault::new(kind, sev).expect("fault"));
+                    let spec = OperationSpec {
+                        operation_id: format!("{}-{k:04}", door.id),
+                        door_id: door.id.clone(),
+                        profile_s: 3.0,
+                        fault,
+                    };
+                    let (op, _, _) = sim
+                        .simulate_operation(&spec, operation_seed(seed, (d * 10_000 + k) as u64))
+                        .expect("simulate");
+                    (op, sev, k as f64 * STEP_S)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn ramp(k: usize) -> f64 {
+    (k as f64 - 30.0) / 40.0
+}
+
+fn doors() -> Vec<Door> {
+    let mut v: Vec<Door> = (1..=5)
+        .map(|i| Door {
+            id: format!("T01-D{i}"),
+            fault: None,
+        })
+        .collect();
+    v.push(Door {
+        id: "T02-D1".into(),
+        fault: Some((FaultKind::Roller, ramp)),
+    });
+    v
+}
+
+fn history() -> &'static Vec<Vec<(Operation, f64, f64)>> {
+    static H: OnceLock<Vec<Vec<(Operation, f64, f64)>>> = OnceLock::new();
+    H.get_or_init(|| fleet(&doors(), 80, 7))
+}
+
+fn calibrated() -> DoorModel {
+    let m = model();
+    let n = HistoryConfig::default().commissioning_ops;
+    let mut s = Scratch::new();
+    let series: Vec<DoorSeries> = history()
+        .iter()
+        .map(|door| DoorSeries {
+            door_id: door[0].0.door_id.clone(),
+            rows: door
+                .iter()
+                .take(n)
+                .filter_map(|(op, _, _)| calibration_row(m, op, &mut s).ok().map(|z| (None, z)))
+                .collect(),
+        })
+        .collect();
+    calibrate(m, &series, "test fleet").expect("calibrate")
+}
+
+struct Run {
+    rows: Vec<(String, Verdict, String, f64, Phase)>,
+    reports: Vec<doorwatch::door::DoorReport>,
+    states: Vec<DoorState>,
+}
+
+fn run(model: &DoorModel, events: &[(usize, f64)]) -> Run {
+    let fleet = Fleet::new(model, HistoryConfig::default()).expect("fleet");
+    let mut s = Scratch::new();
+    let mut out = Run {
+        rows: Vec::new(),
+        reports: Vec::new(),
+        states: Vec::new(),
+    };
+    for (d, door) in history().iter().enumerate() {
+        let ev = events
+            .iter()
+            .filter(|(i, _)| *i == d)
+            .map(|(_, t)| DoorEvent {
+                t: *t,
+                recommission: true,
+                kind: "maintenance".into(),
+            })
+            .collect();
+        let mut h = DoorHistory::new(&door[0].0.door_id, ev);
+        for (op, sev, t) in door {
+            let obs = Observation {
+                t: Some(*t),
+                ambient_c: None,
+            };
+            let (diag, rep, _) = h.step(&fleet, op, obs, &mut s);
+            out.rows
+                .push((op.door_id.clone(), diag.verdict, diag.class, *sev, rep.door_state));
+            out.reports.push(rep);
+        }
+        out.states.push(h.state.clone());
+    }
+    out
+}
+
+fn figures(r: &Run) -> doorwatch::door::FleetFigures {
+    let rows: Vec<FleetRow<'_>> = r
+        .rows
+        .iter()
+        .map(|(door, v, c, s, p)| FleetRow {
+            door_id: door,
+            verdict: *v,
+            class: c,
+            label: if *s > 0.0 { "roller" } else { "normal" },
+            severity: *s,
+            phase: *p,
+        })
+        .collect();
+    fleet_figures(&rows, 0.3)
+}
+
+#[test]
+fn doors_that_differ_are_judged_against_themselves() {
+    let m = calibrated();
+    let r = run(&m, &[]);
+    let f = figures(&r);
+    // 5 healthy doors × 60 operations after commissioning + 30 of the faulty door.
+    assert!(f.healthy_monitored >= 300, "{f:?}");
+    assert!(f.false_alarm_rate() <= 0.01, "{f:?}");
+    // The static model on the same operations, doors spread by 12 %: many false alarms.
+    let mut s = Scratch::new();
+    let mut static_fa = 0;
+    let mut healthy = 0;
+    for door in history() {
+        for (op, sev, _) in door.iter().skip(20) {
+            if *sev == 0.0 {
+                healthy += 1;
+                static_fa += usize::from(model().diagnose_with(op, &mut s).verdict == Verdict::Fault);
+            }
+        }
+    }
+    assert!(
+        static_fa as f64 / healthy as f64 > 5.0 * f.false_alarm_rate() + 0.05,
+        "static {static_fa} of {healthy}, per door {f:?}"
+    );
+    // The roller fault growing over 40 operations: three in a row by a quarter of the
+    // shift, and never absorbed (still alarmed at the end).
+    let door = &f.faulty_doors[0];
+    assert!(door.first_three.is_some_and(|s| s <= 0.25), "{door:?}");
+    let last: Vec<_> = r.rows.iter().filter(|x| x.0 == "T02-D1").rev().take(10).collect();
+    assert!(last.iter().all(|x| x.1 == Verdict::Fault), "{last:?}");
+    assert!(f.class_accuracy() >= 0.9, "{f:?}");
+    // Every door commissioned after its first 20 accepted operations.
+    for st in &r.states {
+        assert_eq!(st.phase, Phase::Monitoring, "{}", st.door_id);
+        assert_eq!(st.operations_in_reference, 20);
+    }
+}
+
+#[test]
+fn prognosis_at_the_first_alarm_meets_the_crossing() {
+    let m = calibrated();
+    let r = run(&m, &[]);
+    let n = 80;
+    let base = 5 * n;
+    let rows = &r.rows[base..base + n];
+    let reps = &r.reports[base..base + n];
+    let first = (0..n)
+        .find(|&k| rows[k].3 > 0.0 && rows[k].1 == Verdict::Fault)
+        .expect("alarm");
+    // The crossing that follows: the first operation from which the health index stays
+    // at or above the limit for three operations.
+    let limit = HistoryConfig::default().limit;
+    let cross = (first..n - 2)
+        .find(|&k| (k..k + 3).all(|j| reps[j].health_index.is_some_and(|h| h >= limit)))
+        .expect("crossing");
+    let actual = (cross - first) as f64;
+    // The prediction at the first alarm, or at the first one with a rising trend.
+    let pred = (first..cross)
+        .find_map(|k| reps[k].ops_to_limit)
+        .expect("a prognosis before the crossing");
+    assert!(
+        (pred - actual).abs() <= 0.25 * actual.max(4.0),
+        "predicted {pred:.1} operations, actual {actual} (first alarm at op {first}, severity {:.2})",
+        rows[first].3
+    );
+    let at = reps[first..cross].iter().find(|r| r.days_to_limit.is_some()).expect("days");
+    assert!(at.days_lo <= at.days_to_limit && at.days_hi.is_none_or(|h| Some(h) >= at.days_to_limit));
+}
+
+#[test]
+fn maintenance_recommissions_and_the_state_is_deterministic() {
+    let m = calibrated();
+    // Maintenance on the faulty door after its 70th operation: healthy again is not
+    // simulated here, so it re-commissions against a faulty door (refused, faults).
+    let t = 69.5 * STEP_S;
+    let a = run(&m, &[(5, t)]);
+    let b = run(&m, &[(5, t)]);
+    assert_eq!(a.states, b.states);
+    let st = &a.states[5];
+    assert_eq!(st.commissionings, 2);
+    let after: Vec<_> = a.rows[5 * 80 + 70..6 * 80].iter().collect();
+    assert!(after.iter().all(|x| x.4 == Phase::Commissioning), "{after:?}");
+    assert!(after.iter().all(|x| x.1 == Verdict::Fault), "{after:?}");
+    // JSON round trip of every state.
+    for s in &a.states {
+        assert_eq!(&DoorState::from_json(&s.to_json()).expect("json"), s);
+    }
+    let bad = a.states[0].to_json().replace("\"version\":1", "\"version\":7");
+    assert!(DoorState::from_json(&bad).unwrap_err().to_string().contains("version 7"));
+}
+
+#[test]
+fn calibrated_model_file_round_trips() {
+    let m = calibrated();
+    let text = m.to_json();
+    let back = DoorModel::from_json(&text).expect("read back");
+    assert_eq!(back.calibration(), m.calibration());
+    let c = m.calibration().expect("calibration");
+    assert_eq!(c.doors + c.excluded.len(), 6);
+    assert!(c.temperature.is_none());
+}
+
