@@ -58,6 +58,8 @@ enum Command {
     Diagnose(cmd::diagnose::Args),
     /// Evaluate a model on a dataset with known answers (the paper's Tables 4 and 7).
     Evaluate(cmd::evaluate::Args),
+    /// Fit a model's fleet calibration (temperature, spread between and within doors) from a history.
+    Calibrate(cmd::calibrate::Args),
     #[cfg(feature = "server")]
     /// Run the door-health service: HTTP API, dashboard, SQLite history, MQTT ingestion.
     Serve(cmd::serve::Args),
@@ -81,6 +83,7 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd::train::run(a),
         Command::Diagnose(a) => cmd::diagnose::run(a),
         Command::Evaluate(a) => cmd::evaluate::run(a),
+        Command::Calibrate(a) => cmd::calibrate::run(a),
         #[cfg(feature = "server")]
         Command::Serve(a) => cmd::serve::run(a),
         #[cfg(feature = "server")]

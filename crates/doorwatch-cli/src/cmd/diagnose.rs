@@ -41,6 +41,19 @@ input order (archives: with a leading `dataset` column), and a journal (FILE.jou
 that an interrupted --out run goes on with --resume without redoing finished work. \
 Streaming writes csv or jsonl.
 
+A history — a dataset folder whose every operation has `started_at` (--history auto) — \
+is diagnosed door by door in time order with per-door state: each door's first \
+--commissioning-ops operations make its own healthy reference (`door_state = \
+commissioning`, verdicts from the fleet model and the spread between doors), then it \
+is judged against itself, temperature compensated (`ambient_c`), its reference \
+following slow healthy drift at a bounded rate, with a health index, its trend and a \
+prognosis. Maintenance events (--events FILE, default the dataset's events.csv) \
+re-commission a door. A model without a fleet calibration is calibrated from the \
+history's commissioning operations first (--calibrate auto; `doorwatch calibrate` \
+keeps one). Extra CSV columns: started_at, door_state, operations_in_reference, \
+health_index, trend (per operation), ops_to_limit, days_to_limit, days_lo, days_hi \
+(90 % interval). --history off judges every operation on its own.
+
 The method is described in docs/pipeline.md.
 
   doorwatch diagnose rig/ --model model.json > diagnoses.csv
@@ -85,6 +98,9 @@ pub struct Args {
     /// Seconds between checkpoints of the --out journal (0: after every round).
     #[arg(long, value_name = "SECONDS", default_value_t = 2.0)]
     pub checkpoint: f64,
+    /// Per-door state on a history (see docs/pipeline.md, "Doors in a fleet").
+    #[command(flatten)]
+    pub history: super::history::HistoryArgs,
 }
 
 /// `doorwatch diagnose`'s job: the diagnosis of one operation.
@@ -347,6 +363,19 @@ impl<W: Write> Sink<Work, Diagnosis> for Printed<W> {
 fn run_inner(args: Args) -> anyhow::Result<()> {
     let model = load_model(&args.model, args.method)?;
     let (source, opts) = open_source(&args.dataset, args.skip_bad)?;
+    if super::history::is_history(&source, args.history.history)? {
+        if args.resume {
+            bail!("--resume: a history is diagnosed in one pass (run it again without --resume)");
+        }
+        return super::history::diagnose(
+            model,
+            &source,
+            &opts,
+            &args.history,
+            args.format,
+            args.out.as_deref(),
+        );
+    }
     if args.out.is_some() || matches!(source.kind(), SourceKind::Archive | SourceKind::Parquet) {
         return run_streaming(&args, &source, &opts, &model);
     }

@@ -68,6 +68,10 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Per-door state on a history: the fleet figures (false alarms after
+    /// commissioning, how early each faulty door is caught) beside the static model's.
+    #[command(flatten)]
+    pub history: super::history::HistoryArgs,
 }
 
 fn write_records(path: &Path, e: &Evaluation, records: &[Record]) -> anyhow::Result<()> {
@@ -116,6 +120,16 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
     }
     let model = load_model(&args.model, args.method)?;
     let (source, opts) = open_source(&args.dataset, args.skip_bad)?;
+    if super::history::is_history(&source, args.history.history)? {
+        return super::history::evaluate(
+            model,
+            &source,
+            &opts,
+            &args.history,
+            args.answers.as_deref(),
+            args.format == Format::Json,
+        );
+    }
     let ev = evaluate_source(&model, &source, &opts, args.answers.as_deref())?;
     match args.format {
         Format::Json => println!("{}", serde_json::to_string_pretty(&ev.evaluation)?),

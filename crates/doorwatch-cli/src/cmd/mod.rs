@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod calibrate;
 pub mod common;
 pub mod convert;
 pub mod demo;
@@ -7,6 +8,7 @@ pub mod diagnose;
 pub mod estimate;
 pub mod evaluate;
 pub mod features;
+pub mod history;
 pub mod inspect;
 pub mod pca;
 #[cfg(feature = "server")]

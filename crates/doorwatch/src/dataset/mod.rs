@@ -55,8 +55,8 @@ mod writer;
 
 pub use archive::{Archive, MAX_ARCHIVE_DEPTH, Member};
 pub use events::{
-    EVENTS_COLUMNS, EVENTS_HEADER, EVENTS_HEADER_NOTE, Event, EventKind, parse_events_csv, read_events,
-    write_events_csv,
+    EVENTS_COLUMNS, EVENTS_HEADER, EVENTS_HEADER_NOTE, Event, EventKind, parse_events_csv,
+    read_events, write_events_csv,
 };
 pub use folder::{Dataset, FolderBatches, Loaded, OnError, ReadOptions, ReadScratch, Skipped};
 pub use jsonl::{JsonlBatches, JsonlReader, JsonlWriter, operation_to_json, parse_operation_json};
@@ -65,13 +65,13 @@ pub use manifest::{
 };
 #[cfg(feature = "parquet")]
 pub use parquet::{
-    PARQUET_COLUMNS, PARQUET_FORMAT, PARQUET_OPTIONAL_COLUMNS, PARQUET_FORMAT_VERSION, PARQUET_INFO_KEY, ParquetSource,
-    ParquetWriteOptions, ParquetWriter, parquet_schema,
+    PARQUET_COLUMNS, PARQUET_FORMAT, PARQUET_FORMAT_VERSION, PARQUET_INFO_KEY,
+    PARQUET_OPTIONAL_COLUMNS, ParquetSource, ParquetWriteOptions, ParquetWriter, parquet_schema,
 };
 pub use source::{Batches, SizeHint, Source, SourceKind, is_jsonl_path, is_parquet_path};
+pub use stroke_csv::{STROKE_COLUMNS, parse_stroke_csv, read_file_into, read_stroke_csv};
 pub use table::lines::{RecordError, split_lines, split_quoted};
 pub use table::{Table, TableFile};
-pub use stroke_csv::{STROKE_COLUMNS, parse_stroke_csv, read_file_into, read_stroke_csv};
 pub use tables::{
     ANSWERS_COLUMNS, TRUTH_COLUMNS, parse_answers_csv, parse_info_toml, parse_truth_csv,
 };

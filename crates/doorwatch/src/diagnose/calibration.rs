@@ -35,8 +35,8 @@
 //! The calibration is part of the door-model file (format version 2).
 
 use super::DiagnoseError;
-use crate::detect::{Components, DetectError, PcaConfig, PcaModel};
 use super::OperationParams;
+use crate::detect::{Components, DetectError, PcaConfig, PcaModel};
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -180,13 +180,17 @@ fn fit_temperature(series: &[DoorSeries]) -> Option<TemperatureModel> {
         }
         (sxx, sxy, n, doors, range, groups)
     };
-    let residuals = |coef: &[f64; 6], groups: &[Option<(f64, [f64; 6])>], keep: &dyn Fn(usize, usize) -> bool| {
+    let residuals = |coef: &[f64; 6],
+                     groups: &[Option<(f64, [f64; 6])>],
+                     keep: &dyn Fn(usize, usize) -> bool| {
         let mut ss = [0.0; 6];
         let mut out = Vec::new();
         for (d, s) in series.iter().enumerate() {
             let Some((tm, zm)) = groups[d] else { continue };
             for (i, (t, z)) in s.rows.iter().enumerate() {
-                let Some(t) = t.filter(|t| t.is_finite()) else { continue };
+                let Some(t) = t.filter(|t| t.is_finite()) else {
+                    continue;
+                };
                 let r: [f64; 6] = std::array::from_fn(|k| z[k] - zm[k] - coef[k] * (t - tm));
                 if keep(d, i) {
                     for k in 0..6 {

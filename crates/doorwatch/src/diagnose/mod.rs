@@ -66,11 +66,11 @@ pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,
     TrainConfig,
 };
-pub use model::{
-    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, OLDEST_FORMAT_VERSION, PaperModel, Scratch, SkippedOperation,
-    TrainingSummary,
-};
 pub(crate) use model::Prepared;
+pub use model::{
+    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, OLDEST_FORMAT_VERSION, PaperModel, Scratch,
+    SkippedOperation, TrainingSummary,
+};
 pub use reference::{Lookup, Reference, SettingReference};
 pub use result::{Diagnoser, Diagnosis, Verdict};
 

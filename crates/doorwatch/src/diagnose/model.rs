@@ -346,7 +346,8 @@ impl DoorModel {
             }
         }
         match value.get("format_version").and_then(|v| v.as_u64()) {
-            Some(v) if (u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION)).contains(&v) => {}
+            Some(v)
+                if (u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION)).contains(&v) => {}
             Some(v) => {
                 return Err(bad(format!(
                     "door-model format version {v}, but this doorwatch ({}) reads versions \

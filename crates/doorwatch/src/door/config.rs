@@ -122,7 +122,12 @@ mod tests {
             commissioning_ops: 1,
             ..Default::default()
         };
-        assert!(c.check().unwrap_err().to_string().contains("commissioning_ops"));
+        assert!(
+            c.check()
+                .unwrap_err()
+                .to_string()
+                .contains("commissioning_ops")
+        );
         let c = HistoryConfig {
             drift_per_day: f64::NAN,
             ..Default::default()

@@ -59,11 +59,7 @@ pub(crate) fn pca_covariance(pca: &PcaModel) -> M6 {
     let (ev, lo, sd) = (pca.eigenvalues(), pca.loadings(), pca.std());
     for (a, &ia) in kept.iter().enumerate() {
         for (b, &ib) in kept.iter().enumerate() {
-            let r: f64 = ev
-                .iter()
-                .zip(lo)
-                .map(|(l, v)| l * v[a] * v[b])
-                .sum();
+            let r: f64 = ev.iter().zip(lo).map(|(l, v)| l * v[a] * v[b]).sum();
             if ia < 6 && ib < 6 {
                 c[(ia, ib)] = r * sd[a] * sd[b];
             }
@@ -79,8 +75,9 @@ impl<'m> Fleet<'m> {
         let cal = model.calibration();
         let (within, pca) = match cal {
             Some(c) => (
-                crate::diagnose::calibration::mat6(&c.within_cov)
-                    .ok_or_else(|| DoorError::Model("within-door covariance is not 6 × 6".into()))?,
+                crate::diagnose::calibration::mat6(&c.within_cov).ok_or_else(|| {
+                    DoorError::Model("within-door covariance is not 6 × 6".into())
+                })?,
                 &c.within,
             ),
             None => (pca_covariance(model.pca()), model.pca()),
@@ -162,9 +159,17 @@ impl<'m> Fleet<'m> {
 
     /// Log ratios of `params` to the fleet reference at `profile_s`, temperature
     /// compensated at `ambient_c`.
-    pub(crate) fn log_ratios(&self, params: &[f64; 6], profile_s: f64, ambient_c: Option<f64>) -> V6 {
+    pub(crate) fn log_ratios(
+        &self,
+        params: &[f64; 6],
+        profile_s: f64,
+        ambient_c: Option<f64>,
+    ) -> V6 {
         let r = self.model.reference_params(profile_s);
-        let sh = self.temperature.as_ref().map_or([0.0; 6], |t| t.shift(ambient_c));
+        let sh = self
+            .temperature
+            .as_ref()
+            .map_or([0.0; 6], |t| t.shift(ambient_c));
         V6::from_fn(|k, _| (params[k] / r[k]).ln() - sh[k])
     }
 }

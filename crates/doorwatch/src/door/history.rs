@@ -5,9 +5,7 @@
 
 use super::{Fleet, Observation};
 use crate::dataset::Operation;
-use crate::diagnose::{
-    DiagnoseError, Diagnosis, DoorModel, DoorSeries, Scratch, fit_calibration,
-};
+use crate::diagnose::{DiagnoseError, Diagnosis, DoorModel, DoorSeries, Scratch, fit_calibration};
 use std::collections::HashMap;
 
 use super::state::{DoorReport, DoorState};
@@ -27,7 +25,9 @@ pub struct DoorEvent {
 /// door's operations by start time, ties and unknown times in input order. `keys` are
 /// `(door_id, started_at)` per operation in input order; the result holds indices into
 /// `keys`.
-pub fn order_by_door<'a>(keys: impl IntoIterator<Item = (&'a str, Option<f64>)>) -> Vec<Vec<usize>> {
+pub fn order_by_door<'a>(
+    keys: impl IntoIterator<Item = (&'a str, Option<f64>)>,
+) -> Vec<Vec<usize>> {
     let mut index: HashMap<&'a str, usize> = HashMap::new();
     let mut doors: Vec<Vec<(f64, usize)>> = Vec::new();
     for (i, (door, t)) in keys.into_iter().enumerate() {
