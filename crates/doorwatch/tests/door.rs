@@ -58,9 +58,12 @@ fn model() -> &'static DoorModel {
 
 /// One door's operation `k` of a fleet: doors differ by `door_sigma`; `fault` gives the
 /// fault kind and severity at `k`.
+/// A fault kind and its severity at a door's operation `k`.
+type Growth = (FaultKind, fn(usize) -> f64);
+
 struct Door {
     id: String,
-    fault: Option<(FaultKind, fn(usize) -> f64)>,
+    fault: Option<Growth>,
 }
 
 /// A fleet history: per door, its operations with their severity, in time order.

@@ -411,15 +411,13 @@ mod tests {
         let s = fleet(3, 24, 20, coef);
         let c = fit_calibration(&s, &PcaConfig::default(), "test").expect("fit");
         let t = c.temperature.as_ref().expect("temperature");
-        for k in 0..6 {
+        for (k, want) in coef.iter().enumerate() {
+            let (got, se) = (t.coef[k], t.se[k]);
             assert!(
-                (t.coef[k] - coef[k]).abs() < 4.0 * t.se[k] + 1e-12,
-                "coef {k}: {} vs {} (se {})",
-                t.coef[k],
-                coef[k],
-                t.se[k]
+                (got - want).abs() < 4.0 * se + 1e-12,
+                "coef {k}: {got} vs {want} (se {se})"
             );
-            assert!(t.se[k] > 0.0 && t.se[k] < 5e-4);
+            assert!(se > 0.0 && se < 5e-4);
         }
         // Within-door sd ≈ 0.02, between-door sd ≈ 0.15 (shrinkage keeps the diagonal).
         for k in 0..6 {

@@ -107,7 +107,7 @@ pub fn z_two_sided(c: f64) -> f64 {
 /// The prognosis of a fit against `limit` at confidence `c` (`None` when the index is not
 /// rising: `b ≤ 0`).
 pub fn prognosis(fit: &HingeFit, limit: f64, z: f64) -> Option<Prognosis> {
-    if !(fit.slope > 0.0) {
+    if fit.slope.is_nan() || fit.slope <= 0.0 {
         return None;
     }
     let gap = limit - fit.level;
