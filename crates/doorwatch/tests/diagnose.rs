@@ -94,12 +94,21 @@ fn model_file_round_trips_and_refuses_other_versions() {
         assert_eq!(back.diagnose_with(op, &mut s), m.diagnose_with(op, &mut s));
     }
     let text = std::fs::read_to_string(&path).unwrap();
-    let v2 = text.replacen("\"format_version\": 1", "\"format_version\": 2", 1);
-    assert_ne!(v2, text);
-    let e = DoorModel::from_json(&v2).unwrap_err().to_string();
+    // The door model's own version comes first in the file (the PCA model's after).
+    let v9 = text.replacen("\"format_version\": 2", "\"format_version\": 9", 1);
+    assert_ne!(v9, text);
+    let e = DoorModel::from_json(&v9).unwrap_err().to_string();
     assert!(
-        e.contains("format version 2") && e.contains("retrain"),
+        e.contains("format version 9") && e.contains("retrain"),
         "{e}"
+    );
+    // A version 1 file (no fleet calibration) still reads.
+    let v1 = text.replacen("\"format_version\": 2", "\"format_version\": 1", 1);
+    let old = DoorModel::from_json(&v1).expect("version 1");
+    assert!(old.calibration().is_none());
+    assert_eq!(
+        old.diagnose_with(&ops[0], &mut s),
+        m.diagnose_with(&ops[0], &mut s)
     );
     let other = text.replacen("doorwatch-door-model", "doorwatch-pca", 1);
     let e = DoorModel::from_json(&other).unwrap_err().to_string();
