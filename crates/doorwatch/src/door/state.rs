@@ -101,6 +101,13 @@ impl DoorState {
         self.commissionings = self.commissionings.saturating_add(1);
     }
 
+    /// Records that an operation started at `t` was applied (the latest start wins).
+    pub(crate) fn saw(&mut self, t: Option<f64>) {
+        if let Some(t) = t {
+            self.last_t = Some(self.last_t.map_or(t, |l| l.max(t)));
+        }
+    }
+
     /// Reads a state from JSON, refusing another [`STATE_VERSION`].
     pub fn from_json(text: &str) -> Result<Self, super::DoorError> {
         let s: DoorState = serde_json::from_str(text)

@@ -76,9 +76,7 @@ impl Fleet<'_> {
             Err(reason) => {
                 let mut d = self.model.blank(op);
                 d.reason = Some(reason);
-                if let Some(t) = obs.t {
-                    state.last_t = Some(state.last_t.map_or(t, |l| l.max(t)));
-                }
+                state.saw(obs.t);
                 return (d, report);
             }
         };
@@ -102,9 +100,7 @@ impl Fleet<'_> {
         } else {
             0
         };
-        if let Some(t) = obs.t {
-            state.last_t = Some(state.last_t.map_or(t, |l| l.max(t)));
-        }
+        state.saw(obs.t);
         (d, report)
     }
 
@@ -279,7 +275,7 @@ impl Fleet<'_> {
             report.trend = Some(fit.slope);
         }
         if let Some(p) = prognosis(&fit, self.cfg.limit, self.z) {
-            let rate = self.rate(state, fit.onset);
+            let rate = self.rate(state);
             report.ops_to_limit = Some(p.ops_to_limit);
             if let Some(per_day) = rate {
                 report.days_to_limit = Some(p.ops_to_limit / per_day);
@@ -309,7 +305,7 @@ impl Fleet<'_> {
     }
 
     /// The door's operations per day over the trend window (`None` without times).
-    fn rate(&self, state: &DoorState, _onset: usize) -> Option<f64> {
+    fn rate(&self, state: &DoorState) -> Option<f64> {
         let t: Vec<f64> = state
             .window_t
             .iter()
