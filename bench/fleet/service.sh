@@ -5,6 +5,9 @@
 # with --keep-samples. The load generator (`doorwatch replay`) shares the machine.
 #
 #   bench/fleet/service.sh [OPS=200] [REPEAT=10] [PERIOD=1ms]
+#   HISTORY=on bench/fleet/service.sh    # every operation judged with its door's state
+#                                        # (serve --history on; default auto: the rig's
+#                                        # operations have no started_at, so none is)
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 OPS=${1:-200}; REPEAT=${2:-10}; PERIOD=${3:-1ms}
@@ -18,11 +21,11 @@ trap cleanup EXIT
 "$BIN" demo --out "$WORK/demo" --quick >/dev/null 2>&1
 "$BIN" simulate --out "$WORK/ds" -n "$OPS" --profiles 3 --sample-period "$PERIOD" --doors 20 --seed 9 >/dev/null
 "$BIN" convert "$WORK/ds" --to "$WORK/ops.jsonl" >/dev/null 2>&1
-echo "== $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); $OPS operations of two ~3.2 s strokes at $PERIOD ($(du -h "$WORK/ops.jsonl" | cut -f1) of JSON), replayed $REPEAT times"
+echo "== serve --history ${HISTORY:-auto}; $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); $OPS operations of two ~3.2 s strokes at $PERIOD ($(du -h "$WORK/ops.jsonl" | cut -f1) of JSON), replayed $REPEAT times"
 for keep in "" 1; do
   rm -f "$WORK"/db.sqlite*
   "$BIN" serve --model "$WORK/demo/model.json" --db "$WORK/db.sqlite" --listen 127.0.0.1:0 \
-      ${keep:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
+      --history "${HISTORY:-auto}" ${keep:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
   PID=$!
   for _ in $(seq 100); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done
   URL=$(sed -n 's/^doorwatch serve: listening on //p' "$WORK/serve.out")

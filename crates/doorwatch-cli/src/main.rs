@@ -66,6 +66,9 @@ enum Command {
     #[cfg(feature = "server")]
     /// Send a dataset's operations to a running service (backfill, load generator).
     Replay(cmd::replay::Args),
+    #[cfg(feature = "server")]
+    /// Export the alarms maintainers closed (their findings) as a labelled training set.
+    Export(cmd::export::Args),
 }
 
 fn main() -> ExitCode {
@@ -88,6 +91,8 @@ fn main() -> ExitCode {
         Command::Serve(a) => cmd::serve::run(a),
         #[cfg(feature = "server")]
         Command::Replay(a) => cmd::replay::run(a),
+        #[cfg(feature = "server")]
+        Command::Export(a) => cmd::export::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -35,11 +35,18 @@ impl ApiError {
             message: message.into(),
         }
     }
-    fn not_found(message: impl Into<String>) -> Self {
+    pub(crate) fn not_found(message: impl Into<String>) -> Self {
         Self::new(StatusCode::NOT_FOUND, "not_found", message)
     }
-    fn bad_query(message: impl Into<String>) -> Self {
+    pub(crate) fn bad_query(message: impl Into<String>) -> Self {
         Self::new(StatusCode::BAD_REQUEST, "bad_query", message)
+    }
+    /// 422: the body is JSON but its content is not acceptable.
+    pub(crate) fn invalid(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::UNPROCESSABLE_ENTITY, "invalid", message)
+    }
+    pub(crate) fn internal(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", message)
     }
 }
 
@@ -55,6 +62,10 @@ impl From<StoreError> for ApiError {
         match e {
             StoreError::Conflict { .. } => {
                 ApiError::new(StatusCode::CONFLICT, "conflict", e.to_string())
+            }
+            StoreError::NotFound { .. } => ApiError::not_found(e.to_string()),
+            StoreError::Transition { .. } => {
+                ApiError::new(StatusCode::CONFLICT, "illegal_transition", e.to_string())
             }
             StoreError::WriterGone => ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
@@ -93,11 +104,54 @@ impl From<IngestError> for ApiError {
     }
 }
 
-type ApiResult<T> = Result<T, ApiError>;
-type AppState = State<Arc<Service>>;
+pub(crate) type ApiResult<T> = Result<T, ApiError>;
+pub(crate) type AppState = State<Arc<Service>>;
+
+/// Reads a small JSON body: `Content-Type: application/json` (415 otherwise), at most
+/// `limit` bytes (413), JSON of the expected shape (400 otherwise).
+pub(crate) async fn read_json<T: serde::de::DeserializeOwned>(
+    headers: &HeaderMap,
+    body: Body,
+    limit: usize,
+) -> ApiResult<T> {
+    let ct = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    let mime = ct.split(';').next().unwrap_or("").trim();
+    if !mime.eq_ignore_ascii_case("application/json") {
+        return Err(ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            format!(
+                "the body must be `Content-Type: application/json`, not `{}`",
+                ct.escape_debug()
+            ),
+        ));
+    }
+    let bytes = axum::body::to_bytes(body, limit).await.map_err(|_| {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "too_large",
+            format!("the body is larger than {limit} bytes"),
+        )
+    })?;
+    let bytes: &[u8] = if bytes.iter().all(u8::is_ascii_whitespace) {
+        b"{}"
+    } else {
+        &bytes
+    };
+    serde_json::from_slice(bytes).map_err(|e| {
+        ApiError::new(
+            StatusCode::BAD_REQUEST,
+            "bad_json",
+            format!("the body is not the expected JSON: {e}"),
+        )
+    })
+}
 
 /// Runs a blocking store read off the async workers.
-async fn blocking<T: Send + 'static>(
+pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, StoreError> + Send + 'static,
 ) -> ApiResult<T> {
     match tokio::task::spawn_blocking(f).await {
@@ -111,10 +165,10 @@ async fn blocking<T: Send + 'static>(
 }
 
 /// The query parameters given, checked against the ones a route knows.
-struct Params(Vec<(String, String)>);
+pub(crate) struct Params(Vec<(String, String)>);
 
 impl Params {
-    fn new(q: Vec<(String, String)>, known: &[&str]) -> ApiResult<Params> {
+    pub(crate) fn new(q: Vec<(String, String)>, known: &[&str]) -> ApiResult<Params> {
         for (k, _) in &q {
             if !known.contains(&k.as_str()) {
                 return Err(ApiError::bad_query(format!(
@@ -136,15 +190,15 @@ impl Params {
         }
         Ok(Params(q))
     }
-    fn get(&self, k: &str) -> Option<&str> {
+    pub(crate) fn get(&self, k: &str) -> Option<&str> {
         self.0.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str())
     }
-    fn time(&self, k: &str) -> ApiResult<Option<i64>> {
+    pub(crate) fn time(&self, k: &str) -> ApiResult<Option<i64>> {
         self.get(k)
             .map(|v| parse_time_ms(v).map_err(|m| ApiError::bad_query(format!("`{k}`: {m}"))))
             .transpose()
     }
-    fn int(&self, k: &str, min: i64, max: i64) -> ApiResult<Option<i64>> {
+    pub(crate) fn int(&self, k: &str, min: i64, max: i64) -> ApiResult<Option<i64>> {
         self.get(k)
             .map(|v| match v.parse::<i64>() {
                 Ok(n) if (min..=max).contains(&n) => Ok(n),
@@ -273,22 +327,6 @@ pub async fn doors(
     Ok(Json(rows).into_response())
 }
 
-/// `GET /api/v1/doors/{door_id}`.
-pub async fn door(
-    State(s): AppState,
-    Path(door_id): Path<String>,
-    Query(q): Query<Vec<(String, String)>>,
-) -> ApiResult<Response> {
-    Params::new(q, &[])?;
-    let id = door_id.clone();
-    match blocking(move || s.store.door(&id)).await? {
-        Some(d) => Ok(Json(d).into_response()),
-        None => Err(ApiError::not_found(format!(
-            "door `{door_id}` has no stored operations"
-        ))),
-    }
-}
-
 /// Default `limit` of the list routes.
 pub const DEFAULT_LIMIT: i64 = 1000;
 
@@ -313,19 +351,6 @@ pub async fn door_operations(
         )));
     }
     let rows = blocking(move || s.store.door_operations(&door_id, query)).await?;
-    Ok(Json(rows).into_response())
-}
-
-/// `GET /api/v1/alarms?since=&door=&limit=`.
-pub async fn alarms(
-    State(s): AppState,
-    Query(q): Query<Vec<(String, String)>>,
-) -> ApiResult<Response> {
-    let p = Params::new(q, &["since", "door", "limit"])?;
-    let since = p.time("since")?;
-    let door = p.get("door").map(str::to_string);
-    let limit = p.int("limit", 1, MAX_LIMIT)?.unwrap_or(100) as usize;
-    let rows = blocking(move || s.store.alarms(since, door.as_deref(), limit)).await?;
     Ok(Json(rows).into_response())
 }
 

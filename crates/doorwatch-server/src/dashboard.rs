@@ -9,10 +9,11 @@
 //!   parameters over time, the latest operations.
 //! - `/operations/{door_id}/{operation_id}` — one operation: verdict, statistics,
 //!   parameters, contribution bars, current and speed traces (if samples are kept).
-//! - `/alarms` — every fault verdict, newest first.
+//! - `/alarms` — alarm records with state filters and the acknowledge and close forms
+//!   ([`crate::alarm_page`]).
 
 use crate::service::Service;
-use crate::store::{DoorSummary, OperationSummary, OpsQuery, SixParams, StoreError};
+use crate::store::{AlarmQuery, DoorSummary, OperationSummary, OpsQuery, SixParams, StoreError};
 use axum::extract::{Path, State};
 use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
@@ -70,7 +71,7 @@ fn verdict_color(v: Verdict) -> &'static str {
     }
 }
 
-fn page(title: &str, body: &str) -> Html<String> {
+pub(crate) fn page(title: &str, body: &str) -> Html<String> {
     Html(format!(
         r#"<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width, initial-scale=1">
@@ -98,7 +99,7 @@ fn error_page(status: StatusCode, message: &str) -> Response {
         .into_response()
 }
 
-async fn read<T: Send + 'static>(
+pub(crate) async fn read<T: Send + 'static>(
     f: impl FnOnce() -> Result<T, StoreError> + Send + 'static,
 ) -> Result<T, Response> {
     match tokio::task::spawn_blocking(f).await {
@@ -111,7 +112,7 @@ async fn read<T: Send + 'static>(
     }
 }
 
-fn badge(v: Verdict, class: &str) -> String {
+pub(crate) fn badge(v: Verdict, class: &str) -> String {
     format!(
         r#"<span class="badge {}">{} · {}</span>"#,
         v.as_str(),
@@ -120,7 +121,7 @@ fn badge(v: Verdict, class: &str) -> String {
     )
 }
 
-fn num(v: Option<f64>) -> String {
+pub(crate) fn num(v: Option<f64>) -> String {
     match v {
         Some(x) if x.is_finite() => {
             if x != 0.0 && !(1e-3..1e5).contains(&x.abs()) {
@@ -133,39 +134,17 @@ fn num(v: Option<f64>) -> String {
     }
 }
 
-fn alarm_table(rows: &[OperationSummary]) -> String {
-    if rows.is_empty() {
-        return r#"<p class="quiet">No alarms.</p>"#.into();
-    }
-    let mut t = String::from(
-        "<table class=\"ops\"><thead><tr><th>received</th><th>door</th><th>operation</th><th>class</th><th>SPE / limit</th><th>T² / limit</th><th>top variable</th></tr></thead><tbody>",
-    );
-    for r in rows {
-        let _ = write!(
-            t,
-            r#"<tr><td>{}</td><td><a href="/doors/{}">{}</a></td><td><a href="/operations/{}/{}">{}</a></td><td>{}</td><td>{} / {}</td><td>{} / {}</td><td>{}</td></tr>"#,
-            esc(&r.received_at),
-            enc(&r.door_id),
-            esc(&r.door_id),
-            enc(&r.door_id),
-            enc(&r.operation_id),
-            esc(&r.operation_id),
-            esc(&r.class),
-            num(r.spe),
-            num(r.limits.spe),
-            num(r.t2),
-            num(r.limits.t2),
-            esc(r.top_contributor.as_deref().unwrap_or("–"))
-        );
-    }
-    t.push_str("</tbody></table>");
-    t
-}
-
 /// `GET /` — the fleet.
 pub async fn fleet_page(State(s): State<Arc<Service>>) -> Response {
     let st = s.clone();
-    let data = read(move || Ok((st.store.doors()?, st.store.alarms(None, None, 15)?))).await;
+    let data = read(move || {
+        let q = AlarmQuery {
+            limit: 15,
+            ..AlarmQuery::default()
+        };
+        Ok((st.store.doors()?, st.store.alarms(&q)?))
+    })
+    .await;
     let (doors, alarms) = match data {
         Ok(d) => d,
         Err(r) => return r,
@@ -222,16 +201,8 @@ pub async fn fleet_page(State(s): State<Arc<Service>>) -> Response {
         b.push_str("</div></section>");
     }
     b.push_str(r#"<h2>Recent alarms <a class="more" href="/alarms">all</a></h2>"#);
-    b.push_str(&alarm_table(&alarms));
+    b.push_str(&crate::alarm_page::alarm_table(&alarms, false));
     page("Fleet", &b).into_response()
-}
-
-/// `GET /alarms`.
-pub async fn alarms_page(State(s): State<Arc<Service>>) -> Response {
-    match read(move || s.store.alarms(None, None, 500)).await {
-        Ok(rows) => page("Alarms", &format!("<h1>Alarms</h1><p class=\"quiet\">Fault verdicts, newest first (at most 500; the API pages further).</p>{}", alarm_table(&rows))).into_response(),
-        Err(r) => r,
-    }
 }
 
 /// The most operations a trend page plots.
@@ -240,22 +211,35 @@ pub const TREND_POINTS: usize = 500;
 /// `GET /doors/{door_id}` — the door's trends.
 pub async fn door_page(State(s): State<Arc<Service>>, Path(door_id): Path<String>) -> Response {
     let id = door_id.clone();
+    let st = s.clone();
     let data = read(move || {
-        let d = s.store.door(&id)?;
+        let d = crate::maintain::door_detail(&st, &id)?;
         let q = OpsQuery {
             since_ms: None,
             after_seq: None,
             limit: TREND_POINTS,
             latest: true,
         };
-        Ok((d, s.store.door_operations(&id, q)?))
+        let alarms = st.store.alarms(&AlarmQuery {
+            door_id: Some(id.clone()),
+            limit: 100,
+            ..AlarmQuery::default()
+        })?;
+        Ok((
+            d,
+            st.store.door_operations(&id, q)?,
+            st.store.events(&id)?,
+            alarms,
+        ))
     })
     .await;
-    let (door, rows) = match data {
+    let (detail, rows, events, alarms) = match data {
         Ok(x) => x,
         Err(r) => return r,
     };
-    let Some(door) = door else {
+    let limit = s.engine.per_door().map_or(1.0, |j| j.config.limit);
+    let state = detail.as_ref().and_then(|d| d.state.clone());
+    let Some(door) = detail.map(|d| d.summary) else {
         return error_page(
             StatusCode::NOT_FOUND,
             &format!("door `{door_id}` has no stored operations"),
@@ -312,6 +296,13 @@ pub async fn door_page(State(s): State<Arc<Service>>, Path(door_id): Path<String
         esc(&door.latest.operation_id),
         esc(&door.latest.received_at)
     );
+    b.push_str(&crate::door_state_page::state_section(
+        state.as_ref(),
+        &rows,
+        &events,
+        &alarms,
+        limit,
+    ));
     let _ = write!(
         b,
         r#"<h2>Detection statistics <span class="quiet">(last {} operations; dots coloured by verdict)</span></h2><div class="grid2" id="trend">"#,

@@ -6,9 +6,12 @@
 //! model), written to SQLite by a single group-commit writer ([`store`]) and only then
 //! acknowledged. See `docs/service.md` for the guarantees, the API and the schema.
 
+pub mod alarm_page;
 pub mod api;
 pub mod dashboard;
+pub mod door_state_page;
 pub mod fake;
+pub mod maintain;
 pub mod mqtt;
 pub mod payload;
 pub mod server;
@@ -17,6 +20,8 @@ pub mod store;
 pub mod time;
 
 pub use server::{Server, router};
-pub use service::{IngestError, Ingested, MqttConfig, ServerError, Service, ServiceConfig};
+pub use service::{
+    Engine, HistoryMode, IngestError, Ingested, MqttConfig, ServerError, Service, ServiceConfig,
+};
 pub use store::{Origin, Store, StoreError};
 pub mod replay;

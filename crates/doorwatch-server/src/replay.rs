@@ -123,6 +123,8 @@ pub struct Prepared {
     operation_id: String,
     profile_s: f64,
     label: Option<String>,
+    started_at: Option<jiff::Timestamp>,
+    ambient_c: Option<f64>,
     strokes: Box<RawValue>,
 }
 
@@ -132,6 +134,10 @@ struct Body<'a> {
     door_id: &'a str,
     profile_s: f64,
     label: &'a Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    started_at: Option<jiff::Timestamp>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ambient_c: Option<f64>,
     strokes: &'a RawValue,
 }
 
@@ -145,6 +151,8 @@ impl Prepared {
             operation_id: op.operation_id.clone(),
             profile_s: op.profile_s,
             label: op.label.clone(),
+            started_at: op.started_at,
+            ambient_c: op.ambient_c.filter(|v| v.is_finite()),
             strokes,
         })
     }
@@ -163,6 +171,8 @@ impl Prepared {
             door_id: &self.door_id,
             profile_s: self.profile_s,
             label: &self.label,
+            started_at: self.started_at,
+            ambient_c: self.ambient_c,
             strokes: &self.strokes,
         })
         .unwrap_or_default()
@@ -635,5 +645,16 @@ mod tests {
         assert_eq!(back.operation_id, "5~r2");
         assert_eq!(back.strokes, op.strokes);
         assert_eq!(p.id(0), "5");
+        assert_eq!((back.started_at, back.ambient_c), (None, None));
+        let mut timed = op.clone();
+        timed.started_at = Some(jiff::Timestamp::from_second(1_767_225_600).expect("t"));
+        timed.ambient_c = Some(-3.5);
+        let p = Prepared::new(&timed).expect("prepare");
+        let back: Operation = serde_json::from_slice(&p.body(&p.id(0))).expect("json");
+        assert_eq!(
+            (back.started_at, back.ambient_c),
+            (timed.started_at, timed.ambient_c),
+            "the start time and the ambient temperature are sent"
+        );
     }
 }

@@ -1,11 +1,10 @@
 //! The router and the [`Server`] handle: runs the service on its own tokio runtime
 //! (so that callers — the CLI, tests — need no async code).
 
-use crate::service::{ServerError, Service, ServiceConfig};
-use crate::{api, dashboard};
+use crate::service::{Engine, ServerError, Service, ServiceConfig};
+use crate::{alarm_page, api, dashboard, maintain};
 use axum::Router;
 use axum::routing::{MethodRouter, get, post};
-use doorwatch::diagnose::Diagnoser;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -20,7 +19,12 @@ pub const API_ROUTES: &[(&str, &str)] = &[
     ("GET", "/doors"),
     ("GET", "/doors/{door_id}"),
     ("GET", "/doors/{door_id}/operations"),
+    ("GET", "/doors/{door_id}/events"),
+    ("POST", "/doors/{door_id}/events"),
     ("GET", "/alarms"),
+    ("POST", "/alarms/{alarm_id}/acknowledge"),
+    ("POST", "/alarms/{alarm_id}/close"),
+    ("GET", "/export/labelled"),
     ("GET", "/openapi.json"),
 ];
 
@@ -31,9 +35,14 @@ pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>
         ("POST", "/operations") => post(api::post_operation),
         ("GET", "/operations/{door_id}/{operation_id}") => get(api::operation),
         ("GET", "/doors") => get(api::doors),
-        ("GET", "/doors/{door_id}") => get(api::door),
+        ("GET", "/doors/{door_id}") => get(maintain::door),
         ("GET", "/doors/{door_id}/operations") => get(api::door_operations),
-        ("GET", "/alarms") => get(api::alarms),
+        ("GET", "/doors/{door_id}/events") => get(maintain::door_events),
+        ("POST", "/doors/{door_id}/events") => post(maintain::post_event),
+        ("GET", "/alarms") => get(maintain::alarms),
+        ("POST", "/alarms/{alarm_id}/acknowledge") => post(maintain::acknowledge),
+        ("POST", "/alarms/{alarm_id}/close") => post(maintain::close),
+        ("GET", "/export/labelled") => get(maintain::export_labelled),
         ("GET", "/openapi.json") => get(api::openapi),
         _ => return None,
     })
@@ -58,7 +67,8 @@ pub fn router(service: Arc<Service>) -> Router {
             "/operations/{door_id}/{operation_id}",
             get(dashboard::operation_page),
         )
-        .route("/alarms", get(dashboard::alarms_page))
+        .route("/alarms", get(alarm_page::alarms_page))
+        .route("/assets/alarms.js", get(alarm_page::script))
         .route("/assets/style.css", get(dashboard::style))
         .route("/assets/live.js", get(dashboard::script))
         .fallback(dashboard::not_found_page)
@@ -78,11 +88,8 @@ impl Server {
     /// Checks the settings, opens the database, binds the listen address, connects to
     /// the MQTT broker (if configured; waits up to 10 s for the subscription), and
     /// serves in background threads. Returns once the service accepts requests.
-    pub fn start(
-        config: ServiceConfig,
-        diagnoser: Arc<dyn Diagnoser>,
-    ) -> Result<Server, ServerError> {
-        let service = Arc::new(Service::new(config, diagnoser)?);
+    pub fn start(config: ServiceConfig, engine: impl Into<Engine>) -> Result<Server, ServerError> {
+        let service = Arc::new(Service::new(config, engine.into())?);
         let addr = service.config.listen_addr()?;
         let bind_err = |source| ServerError::Bind {
             addr: addr.to_string(),

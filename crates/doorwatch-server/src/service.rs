@@ -2,11 +2,13 @@
 //! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
 use crate::payload::{PayloadError, parse_operation};
-use crate::store::{Origin, Store, StoreError, Written};
+use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
 use doorwatch::Operation;
-use doorwatch::diagnose::{Diagnoser, Diagnosis};
+use doorwatch::diagnose::{Diagnoser, Diagnosis, Scratch};
+use doorwatch::door::{DoorReport, Estimated};
 use serde::{Deserialize, Serialize};
+use std::cell::RefCell;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -241,6 +243,84 @@ impl ServiceConfig {
     }
 }
 
+/// Which operations are judged with their door's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HistoryMode {
+    /// Operations that carry `started_at`; the others are judged by the fleet model
+    /// alone, as `doorwatch diagnose` judges a dataset without start times.
+    #[default]
+    Auto,
+    /// Every operation (the receive time stands in for a missing `started_at`).
+    On,
+    /// None: every operation is judged by the fleet model alone.
+    Off,
+}
+
+impl HistoryMode {
+    /// Whether `op` is judged with its door's state.
+    pub fn per_door(self, op: &Operation) -> bool {
+        match self {
+            HistoryMode::Auto => op.started_at.is_some(),
+            HistoryMode::On => true,
+            HistoryMode::Off => false,
+        }
+    }
+}
+
+/// What diagnoses the operations.
+#[derive(Clone)]
+pub enum Engine {
+    /// A stateless diagnoser (the test fake, or a model with `--history off`): no door
+    /// state, no trend.
+    Stateless(Arc<dyn Diagnoser>),
+    /// The trained model with per-door state for the operations `mode` selects.
+    PerDoor {
+        /// The model and the per-door settings.
+        judge: PerDoor,
+        /// Which operations use door state.
+        mode: HistoryMode,
+    },
+}
+
+impl From<Arc<dyn Diagnoser>> for Engine {
+    fn from(d: Arc<dyn Diagnoser>) -> Self {
+        Engine::Stateless(d)
+    }
+}
+
+impl<D: Diagnoser + 'static> From<Arc<D>> for Engine {
+    fn from(d: Arc<D>) -> Self {
+        Engine::Stateless(d)
+    }
+}
+
+impl Engine {
+    /// The per-door judge, if any.
+    pub fn per_door(&self) -> Option<&PerDoor> {
+        match self {
+            Engine::PerDoor { judge, .. } => Some(judge),
+            Engine::Stateless(_) => None,
+        }
+    }
+
+    /// Stage 1 (and, statelessly, the rest) of `op`'s diagnosis.
+    fn judge(&self, op: &Operation) -> Judgement {
+        thread_local! {
+            static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+        }
+        match self {
+            Engine::Stateless(d) => Judgement::Done(d.diagnose(op)),
+            Engine::PerDoor { judge, mode } if mode.per_door(op) => Judgement::Estimated(
+                SCRATCH.with_borrow_mut(|s| Estimated::of(&judge.model, op, s)),
+            ),
+            Engine::PerDoor { judge, .. } => {
+                Judgement::Done(SCRATCH.with_borrow_mut(|s| judge.model.diagnose_with(op, s)))
+            }
+        }
+    }
+}
+
 /// Why an operation was not accepted.
 #[derive(Debug, thiserror::Error)]
 pub enum IngestError {
@@ -268,6 +348,16 @@ pub struct Ingested {
     /// True when this operation was already stored (idempotent retry): nothing new was
     /// written.
     pub duplicate: bool,
+    /// What the door's state said (per-door diagnosis only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub door: Option<DoorReport>,
+    /// The alarm a fault verdict opened or was counted on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub alarm_id: Option<i64>,
+    /// Judged as a late arrival (started before the door's latest operation; the door's
+    /// state was not changed).
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub late: bool,
 }
 
 /// Counters since start (shown by `/health`).
@@ -293,8 +383,8 @@ pub struct Service {
     pub config: ServiceConfig,
     /// The history.
     pub store: Store,
-    /// The diagnosis model.
-    pub diagnoser: Arc<dyn Diagnoser>,
+    /// What diagnoses.
+    pub engine: Engine,
     /// Counters since start.
     pub counters: Counters,
     /// Whether the MQTT client is connected (and subscribed).
@@ -305,16 +395,24 @@ pub struct Service {
 
 impl Service {
     /// Opens the store and builds the state.
-    pub fn new(
-        config: ServiceConfig,
-        diagnoser: Arc<dyn Diagnoser>,
-    ) -> Result<Service, ServerError> {
+    pub fn new(config: ServiceConfig, engine: Engine) -> Result<Service, ServerError> {
         config.check()?;
-        let store = Store::open(&config.db, config.keep_samples, config.max_batch)?;
+        if let Some(j) = engine.per_door() {
+            j.fleet().map_err(|e| ServerError::Config {
+                field: "model",
+                message: format!("cannot keep per-door state with this model: {e}"),
+            })?;
+        }
+        let store = Store::open(
+            &config.db,
+            config.keep_samples,
+            config.max_batch,
+            engine.per_door().cloned(),
+        )?;
         Ok(Service {
             config,
             store,
-            diagnoser,
+            engine,
             counters: Counters::default(),
             mqtt_connected: AtomicBool::new(false),
             started_ms: now_ms(),
@@ -329,15 +427,15 @@ impl Service {
         origin: Origin,
     ) -> Result<Ingested, IngestError> {
         let limit = self.config.max_body_bytes;
-        let diagnoser = self.diagnoser.clone();
+        let engine = self.engine.clone();
         let parsed =
-            tokio::task::spawn_blocking(move || -> Result<(Operation, Diagnosis), PayloadError> {
+            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), PayloadError> {
                 let op = parse_operation(&body, limit)?;
-                let d = diagnoser.diagnose(&op);
-                Ok((op, d))
+                let j = engine.judge(&op);
+                Ok((op, j))
             })
             .await;
-        let (op, diagnosis) = match parsed {
+        let (op, judgement) = match parsed {
             Ok(Ok(x)) => x,
             Ok(Err(e)) => return Err(e.into()),
             Err(join) => {
@@ -346,9 +444,14 @@ impl Service {
                 )));
             }
         };
-        let rx = self.store.submit(Arc::new(op), diagnosis, origin);
+        let rx = self.store.submit(Arc::new(op), judgement, origin);
         let written: Written = match rx.await {
-            Ok(Ok(w)) => w,
+            Ok(Ok(Reply::Operation(w))) => w,
+            Ok(Ok(other)) => {
+                return Err(IngestError::Internal(format!(
+                    "the writer answered an operation with {other:?}"
+                )));
+            }
             Ok(Err(e)) => {
                 if !matches!(e, StoreError::Conflict { .. }) {
                     self.counters.store_errors.fetch_add(1, Ordering::Relaxed);
@@ -367,6 +470,9 @@ impl Service {
             seq: written.seq,
             received_at: format_rfc3339_ms(written.received_ms),
             duplicate: written.duplicate,
+            door: written.door,
+            alarm_id: written.alarm_id,
+            late: written.late,
         })
     }
 }

@@ -71,7 +71,30 @@ summary_props = {
     "limits": ref("StoredLimits"),
     "params": nullable(ref("SixParams")),
     "top_contributor": nullable(STR),
+    "started_at": nullable({**TIME, "description": "when the operation started (null: not sent)"}),
+    "late": {**BOOL, "description": "judged as a late arrival: started before the door's latest operation; the door's state was not changed"},
+    "alarm_id": nullable({**INT, "description": "the alarm a fault verdict opened or was counted on"}),
+    "door": nullable(ref("DoorReport")),
 }
+
+door_report = obj({
+    "door_state": {"type": "string", "enum": ["commissioning", "monitoring"]},
+    "operations_in_reference": INT,
+    "health_index": nullable({**NUM, "description": "estimated fault magnitude along the highest class (1 = the mean training fault)"}),
+    "health_class": nullable(STR),
+    "trend": nullable({**NUM, "description": "slope of the health index per operation"}),
+    "ops_to_limit": nullable(NUM),
+    "days_to_limit": nullable(NUM),
+    "days_lo": nullable(NUM),
+    "days_hi": nullable({**NUM, "description": "null: unbounded"}),
+    "confidence": NUM,
+    "trend_alarm": BOOL,
+}, description="What the door's state said with a diagnosis (per-door state only)")
+
+PARAMS6 = obj({k: NUM for k in ["J_c", "alpha_c", "beta_c", "J_o", "alpha_o", "beta_o"]})
+CHANGE = obj({"by": nullable(STR), "at": TIME})
+EVENT_KIND = {"type": "string", "enum": ["maintenance", "replacement", "inspection"]}
+ALARM_STATE = {"type": "string", "enum": ["open", "acknowledged", "closed"]}
 
 schemas = {
     "Operation": {
@@ -83,6 +106,9 @@ schemas = {
             "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); at most 200 bytes, no `/`"},
             "profile_s": {**NUM, "description": "EDCU open/close time setting, s (> 0)"},
             "label": nullable(STR),
+            "started_at": nullable({**STR, "format": "date-time",
+                                    "description": "when the operation started, RFC 3339 with `Z` or an offset; orders a door's operations for its per-door state"}),
+            "ambient_c": nullable({**NUM, "description": "ambient temperature, °C (temperature compensation)"}),
             "strokes": ref("Strokes"),
         },
     },
@@ -99,8 +125,43 @@ schemas = {
     "Ingested": obj({**diagnosis_props,
                      "seq": INT,
                      "received_at": TIME,
-                     "duplicate": {**BOOL, "description": "true: this operation was already stored (idempotent retry); nothing new was written"}},
-                    description="The diagnosis of an accepted operation and where it is stored"),
+                     "duplicate": {**BOOL, "description": "true: this operation was already stored (idempotent retry); nothing new was written"},
+                     "door": ref("DoorReport"),
+                     "alarm_id": {**INT, "description": "the alarm a fault verdict opened or was counted on"},
+                     "late": {**BOOL, "description": "started before the door's latest operation: judged against the door's current state, which it left unchanged"}},
+                    required=sorted(set(diagnosis_props) | {"seq", "received_at", "duplicate"}),
+                    description="The diagnosis of an accepted operation and where it is stored; `door`, `alarm_id` and `late` only when they apply"),
+    "DoorReport": door_report,
+    "DoorState": obj({
+        "phase": {"type": "string", "enum": ["commissioning", "monitoring"]},
+        "operations": INT,
+        "operations_in_reference": INT,
+        "commissionings": INT,
+        "reference": nullable({**PARAMS6, "description": "the door's healthy reference at reference_profile_s (and the calibration's t0_c)"}),
+        "reference_profile_s": nullable(NUM),
+        "temperature": nullable(obj({"t0_c": NUM, "coef": PARAMS6, "se": PARAMS6})),
+        "trend": nullable(obj({
+            "health_index": nullable(NUM), "health_class": nullable(STR), "slope": nullable(NUM),
+            "ops_to_limit": nullable(NUM), "days_to_limit": nullable(NUM), "days_lo": nullable(NUM),
+            "days_hi": nullable(NUM), "confidence": NUM, "trend_alarm": BOOL})),
+    }, description="A door's per-door state"),
+    "DoorDetail": obj({"door_id": STR, "train": STR, "latest": ref("LatestOperation"), "counts": ref("Counts"),
+                       "state": nullable(ref("DoorState"))}),
+    "Event": obj({"kind": EVENT_KIND, "at": {**STR, "description": "RFC 3339 or Unix seconds"},
+                  "note": nullable(STR), "by": nullable(STR)},
+                 required=["kind", "at"], description="A maintenance event to record (note and by at most 1024 bytes)"),
+    "EventRecord": obj({"event_id": INT, "door_id": STR, "kind": EVENT_KIND, "at": TIME, "note": nullable(STR),
+                        "by": nullable(STR), "received_at": TIME,
+                        "recommissioned": {**BOOL, "description": "the event started a new commissioning of the door"}}),
+    "AlarmChange": obj({"finding": nullable({**STR, "description": "closing only: a fault class, `false_alarm` or `no_fault_found`"}),
+                        "note": nullable(STR), "by": nullable(STR)}, required=[]),
+    "AlarmRecord": obj({
+        "alarm_id": INT, "door_id": STR, "state": ALARM_STATE, "opened_at": TIME, "opened_seq": INT,
+        "class": STR, "severity": obj({"spe": nullable(NUM), "t2": nullable(NUM), "phi": nullable(NUM)}),
+        "health_index": nullable(NUM), "trend": nullable(NUM), "trend_alarm": BOOL, "faults": INT,
+        "last_seq": INT, "last_fault_at": TIME, "acknowledged": nullable(CHANGE), "closed": nullable(CHANGE),
+        "finding": nullable(STR), "note": nullable(STR)},
+        description="One alarm: opened by a door's fault verdict, counting its further faults until a maintainer closes it"),
     "OperationSummary": obj(summary_props),
     "OperationDetail": obj({**summary_props,
                             "diagnosis": ref("Diagnosis"),
@@ -127,7 +188,8 @@ schemas = {
         "status": INT,
         "code": {"type": "string", "enum": ["empty", "too_large", "bad_json", "invalid", "bad_body", "conflict",
                                              "not_found", "bad_query", "method_not_allowed", "unavailable",
-                                             "store_error", "internal"]},
+                                             "store_error", "internal", "illegal_transition",
+                                             "unsupported_media_type"]},
         "message": {**STR, "description": "what is wrong, naming the JSON path / parameter"},
     }),
 }
@@ -138,7 +200,8 @@ def resp(desc, schema):
 ERR = ref("Error")
 def errors(*codes):
     text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
-            413: "body too large", 422: "well-formed but breaks a rule of the format", 503: "database unavailable"}
+            413: "body too large", 415: "not application/json", 422: "well-formed but breaks a rule of the format",
+            503: "database unavailable"}
     return {str(c): resp(text[c], ERR) for c in codes}
 
 def q(name, desc, schema):
@@ -166,9 +229,18 @@ paths = {
         "responses": {"200": resp("the operation", ref("OperationDetail")), **errors(400, 404, 503)}}},
     "/doors": {"get": {"operationId": "listDoors", "summary": "Every door with its latest verdict and counts",
                        "responses": {"200": resp("doors by id", {"type": "array", "items": ref("DoorSummary")}), **errors(400, 503)}}},
-    "/doors/{door_id}": {"get": {"operationId": "getDoor", "summary": "One door's latest verdict and counts",
+    "/doors/{door_id}": {"get": {"operationId": "getDoor", "summary": "One door's latest verdict, counts and per-door state",
                                  "parameters": [p("door_id", "the door")],
-                                 "responses": {"200": resp("the door", ref("DoorSummary")), **errors(400, 404, 503)}}},
+                                 "responses": {"200": resp("the door", ref("DoorDetail")), **errors(400, 404, 503)}}},
+    "/doors/{door_id}/events": {
+        "get": {"operationId": "listDoorEvents", "summary": "A door's maintenance events, in time order",
+                "parameters": [p("door_id", "the door")],
+                "responses": {"200": resp("events", {"type": "array", "items": ref("EventRecord")}), **errors(400, 503)}},
+        "post": {"operationId": "postDoorEvent",
+                 "summary": "Record maintenance, a replacement or an inspection; maintenance and replacement re-commission the door",
+                 "parameters": [p("door_id", "the door")],
+                 "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Event")}}},
+                 "responses": {"201": resp("stored", ref("EventRecord")), **errors(400, 413, 415, 422, 503)}}},
     "/doors/{door_id}/operations": {"get": {
         "operationId": "listDoorOperations", "summary": "A door's diagnoses, oldest first",
         "parameters": [p("door_id", "the door"), SINCE,
@@ -178,9 +250,31 @@ paths = {
         "responses": {"200": resp("diagnoses, oldest first", {"type": "array", "items": ref("OperationSummary")}),
                       **errors(400, 404, 503)}}},
     "/alarms": {"get": {
-        "operationId": "listAlarms", "summary": "Fault verdicts, newest first",
-        "parameters": [SINCE, q("door", "only this door", STR), LIMIT(100)],
-        "responses": {"200": resp("alarms, newest first", {"type": "array", "items": ref("OperationSummary")}), **errors(400, 503)}}},
+        "operationId": "listAlarms", "summary": "Alarm records, newest first",
+        "parameters": [q("state", "only alarms in this state", ALARM_STATE),
+                       q("since", "only alarms whose latest fault started at or after this time: RFC 3339 or Unix seconds", STR),
+                       q("door", "only this door", STR), LIMIT(100)],
+        "responses": {"200": resp("alarms, newest first", {"type": "array", "items": ref("AlarmRecord")}), **errors(400, 503)}}},
+    "/alarms/{alarm_id}/acknowledge": {"post": {
+        "operationId": "acknowledgeAlarm", "summary": "Acknowledge an open alarm",
+        "parameters": [p("alarm_id", "the alarm")],
+        "requestBody": {"required": False, "content": {"application/json": {"schema": ref("AlarmChange")}}},
+        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 409, 413, 415, 422, 503)}}},
+    "/alarms/{alarm_id}/close": {"post": {
+        "operationId": "closeAlarm", "summary": "Close an open or acknowledged alarm with the finding",
+        "parameters": [p("alarm_id", "the alarm")],
+        "requestBody": {"required": True, "content": {"application/json": {"schema": ref("AlarmChange")}}},
+        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 409, 413, 415, 422, 503)}}},
+    "/export/labelled": {"get": {
+        "operationId": "exportLabelled",
+        "summary": "Closed alarms' operations labelled with their finding, and healthy operations of the same doors, as JSON Lines for `doorwatch train`",
+        "parameters": [q("since", "only alarms closed at or after this time: RFC 3339 or Unix seconds", STR),
+                       q("healthy", "healthy operations per alarm (its door's latest before it opened; 0–10000, default 20)", {**INT, "minimum": 0, "maximum": 10000}),
+                       q("limit", "at most this many operations (1–100000, default 10000)", {**INT, "minimum": 1, "maximum": 100000})],
+        "responses": {"200": {"description": "one Operation per line (ids DOOR__OPERATION). Headers X-Doorwatch-Alarms, "
+                                              "X-Doorwatch-Without-Samples (left out: stored without samples; run serve --keep-samples), X-Doorwatch-Truncated",
+                              "content": {"application/x-ndjson": {"schema": ref("Operation")}}},
+                      **errors(400, 503)}}},
     "/openapi.json": {"get": {"operationId": "openapi", "summary": "This description",
                               "responses": {"200": {"description": "OpenAPI 3 document",
                                                     "content": {"application/json": {"schema": {"type": "object"}}}}}}},

@@ -21,14 +21,24 @@ The method is in docs/pipeline.md (Doors in a fleet) and the library's \
 `diagnose::calibration` module.
 
   doorwatch calibrate fleet-history/ --model model.json --out model-fleet.json
-  doorwatch diagnose fleet-history/ --model model-fleet.json > diagnoses.csv";
+  doorwatch diagnose fleet-history/ --model model-fleet.json > diagnoses.csv
+
+From a service's history instead (the stored parameters suffice; no samples needed), \
+then serve with the calibrated model — door references survive the restart:
+
+  doorwatch calibrate --db doorwatch.sqlite --model model.json --out model-fleet.json
+  doorwatch serve --model model-fleet.json --db doorwatch.sqlite";
 
 /// Arguments of `doorwatch calibrate`.
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = LONG_HELP)]
 pub struct Args {
     /// A history: a dataset folder whose operations carry started_at.
-    pub history: PathBuf,
+    #[arg(required_unless_present = "db", conflicts_with = "db")]
+    pub history: Option<PathBuf>,
+    /// A service's SQLite history instead of a dataset folder.
+    #[arg(long, value_name = "FILE")]
+    pub db: Option<PathBuf>,
     /// The trained model.
     #[arg(long)]
     pub model: PathBuf,
@@ -48,12 +58,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let threads = args.threads;
     with_threads(threads, move || {
         let model = load_model(&args.model, None)?;
-        let (source, opts) = open_source(&args.history, false)?;
-        if !super::history::is_history(&source, super::history::HistoryMode::On)? {
-            anyhow::bail!("{}: not a history (no operations)", args.history.display());
-        }
-        let c = calibrate_source(&model, &source, &opts, args.commissioning_ops)
-            .with_context(|| format!("calibrating from {}", args.history.display()))?;
+        let c = match (&args.history, &args.db) {
+            (Some(history), _) => {
+                let (source, opts) = open_source(history, false)?;
+                if !super::history::is_history(&source, super::history::HistoryMode::On)? {
+                    anyhow::bail!("{}: not a history (no operations)", history.display());
+                }
+                calibrate_source(&model, &source, &opts, args.commissioning_ops)
+                    .with_context(|| format!("calibrating from {}", history.display()))?
+            }
+            (None, Some(db)) => from_db(&model, db, args.commissioning_ops)?,
+            (None, None) => anyhow::bail!("give a history folder or --db FILE"),
+        };
         if let Some(cal) = c.model.calibration() {
             println!("{}", super::history::calibration_text(cal));
         }
@@ -67,4 +83,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("wrote {}", args.out.display());
         Ok(())
     })
+}
+
+#[cfg(feature = "server")]
+fn from_db(
+    model: &doorwatch::diagnose::DoorModel,
+    db: &std::path::Path,
+    n: usize,
+) -> anyhow::Result<doorwatch::door::Calibrated> {
+    let series = doorwatch_server::store::export::door_series(db, model, n)
+        .with_context(|| format!("reading {}", db.display()))?;
+    if series.iter().all(|s| s.rows.is_empty()) {
+        anyhow::bail!("{}: no stored operation has parameters", db.display());
+    }
+    let m = doorwatch::door::calibrate(model, &series, &db.display().to_string())
+        .with_context(|| format!("calibrating from {}", db.display()))?;
+    Ok(doorwatch::door::Calibrated {
+        model: m,
+        failed: 0,
+    })
+}
+
+#[cfg(not(feature = "server"))]
+fn from_db(
+    _: &doorwatch::diagnose::DoorModel,
+    _: &std::path::Path,
+    _: usize,
+) -> anyhow::Result<doorwatch::door::Calibrated> {
+    anyhow::bail!("--db needs doorwatch built with the `server` feature")
 }

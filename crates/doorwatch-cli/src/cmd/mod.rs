@@ -7,6 +7,8 @@ pub mod demo;
 pub mod diagnose;
 pub mod estimate;
 pub mod evaluate;
+#[cfg(feature = "server")]
+pub mod export;
 pub mod features;
 pub mod history;
 pub mod inspect;

@@ -3,8 +3,11 @@
 
 use anyhow::Context;
 use doorwatch::diagnose::Diagnoser;
+use doorwatch::diagnose::DoorModel;
+use doorwatch::door::HistoryConfig;
 use doorwatch_server::fake::FakeDiagnoser;
-use doorwatch_server::{MqttConfig, Server, ServiceConfig};
+use doorwatch_server::store::PerDoor;
+use doorwatch_server::{Engine, HistoryMode, MqttConfig, Server, ServiceConfig};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,6 +77,17 @@ pub struct Args {
     /// The most operations one database transaction (group commit) takes.
     #[arg(long, value_name = "N", default_value_t = 256)]
     pub max_batch: usize,
+    /// Per-door state (each door judged against its own healthy reference, with its
+    /// trend and prognosis; docs/pipeline.md "Doors in a fleet"): auto = for operations
+    /// that carry `started_at` (the others are judged by the fleet model alone, as
+    /// `doorwatch diagnose` judges a dataset without start times); on = for every
+    /// operation (the receive time stands in for a missing `started_at`); off = never.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub history: ServeHistory,
+    /// Operations that commission a door (its own healthy reference), as in
+    /// `doorwatch diagnose --commissioning-ops`.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    pub commissioning_ops: usize,
     /// Diagnose with the built-in deterministic fake instead of a model (tests and load
     /// benchmarks only: fault when a stroke's mean |current| exceeds 2 A).
     #[arg(long, hide = true, conflicts_with = "model")]
@@ -84,6 +98,17 @@ pub struct Args {
     /// The fake diagnoser's fault threshold on a stroke's mean |current|, A.
     #[arg(long, hide = true, default_value_t = 2.0)]
     pub fake_current_limit: f64,
+}
+
+/// `--history` of `serve`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ServeHistory {
+    /// Per-door state for operations with `started_at`.
+    Auto,
+    /// Per-door state for every operation.
+    On,
+    /// No per-door state.
+    Off,
 }
 
 fn parse_bytes(s: &str) -> Result<usize, String> {
@@ -100,11 +125,8 @@ fn parse_bytes(s: &str) -> Result<usize, String> {
         .ok_or_else(|| format!("`{s}`: expected a number of bytes such as 16M, 512k or 1048576"))
 }
 
-// ---------------------------------------------------------------------------------------
-// MODEL LOADING — the single place where `--model` becomes a diagnoser. Wire the trained
-// model here: `Ok(Arc::new(doorwatch::diagnose::DoorModel::load(path)?))`.
-// ---------------------------------------------------------------------------------------
-fn load_model(path: &Path) -> anyhow::Result<Arc<dyn Diagnoser>> {
+/// Loads `--model`, with a clear message when the file is missing.
+fn load_model(path: &Path) -> anyhow::Result<Arc<DoorModel>> {
     if !path.is_file() {
         anyhow::bail!(
             "{}: no such model file (make one with `doorwatch train`, or run `doorwatch demo` \
@@ -112,19 +134,20 @@ fn load_model(path: &Path) -> anyhow::Result<Arc<dyn Diagnoser>> {
             path.display()
         );
     }
-    let model = doorwatch::diagnose::DoorModel::load(path)
-        .with_context(|| format!("loading the model {}", path.display()))?;
+    let model =
+        DoorModel::load(path).with_context(|| format!("loading the model {}", path.display()))?;
     Ok(Arc::new(model))
 }
 
 /// Runs `doorwatch serve`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let (diagnoser, model): (Arc<dyn Diagnoser>, String) = if args.fake_diagnoser {
+    let (engine, model): (Engine, String) = if args.fake_diagnoser {
+        let fake: Arc<dyn Diagnoser> = Arc::new(FakeDiagnoser {
+            passes: args.fake_cost.max(1),
+            current_limit_a: args.fake_current_limit,
+        });
         (
-            Arc::new(FakeDiagnoser {
-                passes: args.fake_cost.max(1),
-                current_limit_a: args.fake_current_limit,
-            }),
+            fake.into(),
             format!(
                 "fake diagnoser (testing only: fault when mean |i| > {} A; cost {} passes)",
                 args.fake_current_limit,
@@ -133,7 +156,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         )
     } else {
         let path = args.model.clone().context("--model is required")?;
-        (load_model(&path)?, path.display().to_string())
+        let model = load_model(&path)?;
+        let mode = match args.history {
+            ServeHistory::Auto => HistoryMode::Auto,
+            ServeHistory::On => HistoryMode::On,
+            ServeHistory::Off => HistoryMode::Off,
+        };
+        let engine = if mode == HistoryMode::Off {
+            let d: Arc<dyn Diagnoser> = model;
+            d.into()
+        } else {
+            let config = HistoryConfig {
+                commissioning_ops: args.commissioning_ops,
+                ..HistoryConfig::default()
+            };
+            config.check()?;
+            Engine::PerDoor {
+                judge: PerDoor { model, config },
+                mode,
+            }
+        };
+        (engine, path.display().to_string())
     };
     let config = ServiceConfig {
         db: args.db.clone(),
@@ -150,7 +193,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         model: model.clone(),
     };
     config.check()?;
-    let server = Server::start(config.clone(), diagnoser)?;
+    let per_door = match &engine {
+        Engine::PerDoor { judge, mode } => Some((judge.model.calibration().is_some(), *mode)),
+        Engine::Stateless(_) => None,
+    };
+    let server = Server::start(config.clone(), engine)?;
     let url = server.url();
     // The banner is best effort: a closed stdout (a supervisor that read the first
     // line and went away) must not stop the service.
@@ -180,6 +227,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let _ = writeln!(out, "  model      {model}");
+    if let Some((calibrated, mode)) = per_door {
+        let _ = writeln!(
+            out,
+            "  doors      per-door state ({}), {}",
+            match mode {
+                HistoryMode::On => "every operation",
+                _ => "operations with started_at",
+            },
+            if calibrated {
+                "fleet calibration of the model"
+            } else {
+                "no fleet calibration (make one: doorwatch calibrate --db FILE)"
+            }
+        );
+    }
     let _ = writeln!(
         out,
         "Stop with Ctrl-C (in-flight operations are finished first)."

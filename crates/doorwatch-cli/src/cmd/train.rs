@@ -71,6 +71,11 @@ pub struct Args {
     /// centroid. Every method is trained either way.
     #[arg(long, value_parser = parse_method)]
     pub method: Option<Method>,
+    /// Also train on this labelled dataset (repeatable): e.g. the confirmed cases of
+    /// `doorwatch export`, added to the original training set. Its operations must carry
+    /// labels; a class only they have becomes a class of the model.
+    #[arg(long, value_name = "DATASET")]
+    pub add: Vec<PathBuf>,
     /// Labels from this answers file (operation_id,label,severity) instead of the
     /// manifest.
     #[arg(long)]
@@ -190,6 +195,25 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
             |p| p.display().to_string(),
         );
         eprintln!("labels of {n} operation(s) from {from}");
+    }
+    for extra in &args.add {
+        let (src, o) = open_source(extra, args.skip_bad)?;
+        let (more, problems) = read_all(&src, &o, "read")?;
+        report_skipped(&o, &problems);
+        if let Some(op) = more.iter().find(|op| op.label.is_none()) {
+            bail!(
+                "{}: operation `{}` has no label (--add takes labelled datasets, such as \
+                 those `doorwatch export` writes)",
+                extra.display(),
+                op.operation_id
+            );
+        }
+        eprintln!(
+            "added {} labelled operation(s) from {}",
+            more.len(),
+            extra.display()
+        );
+        ops.extend(more);
     }
     let pb = progress(ops.len() as u64, "train");
     let model = config

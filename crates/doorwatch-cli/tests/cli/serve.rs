@@ -487,3 +487,183 @@ fn serve_with_a_trained_model_agrees_with_diagnose() {
     }
     assert_eq!(got, expected, "service log:\n{}", serve.stderr());
 }
+
+/// Every door's stored state (door_id → state JSON), read from the database file.
+fn door_states(db: &Path) -> std::collections::BTreeMap<String, String> {
+    let c = rusqlite::Connection::open(db).expect("open db");
+    let mut st = c
+        .prepare("SELECT door_id, state FROM door_state ORDER BY door_id")
+        .expect("sql");
+    st.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .expect("query")
+        .map(|r| r.expect("row"))
+        .collect()
+}
+
+/// A fleet history replayed over HTTP into `serve --model` with per-door state gives
+/// every operation the verdict and class of `doorwatch diagnose` on the same history;
+/// `kill -9` in the middle of the replay loses no acknowledged operation, and after the
+/// restart and the rest of the replay every door's state equals, byte for byte, the
+/// state of an uninterrupted replay.
+#[test]
+fn per_door_state_survives_kill_9_and_equals_diagnose() {
+    let dir = TempDir::new("kill9-doors");
+    let s = |p: &Path| p.display().to_string();
+    let (rig, model, fleet) = (dir.join("rig"), dir.join("m.json"), dir.join("fleet"));
+    doorwatch([
+        "simulate",
+        "--out",
+        &s(&rig),
+        "-n",
+        "80",
+        "--mix",
+        "normal=6,roller=1,nut=1",
+        "--severity",
+        "0.5..1",
+        "--seed",
+        "41",
+    ])
+    .success();
+    doorwatch(["train", &s(&rig), "--out", &s(&model)]).success();
+    doorwatch([
+        "simulate",
+        "--fleet",
+        "--out",
+        &s(&fleet),
+        "--seed",
+        "42",
+        "--trains",
+        "1",
+        "--doors-per-train",
+        "3",
+        "--days",
+        "5",
+        "--ops-per-day",
+        "6",
+    ])
+    .success();
+    let no_events = dir.join("no-events.csv");
+    std::fs::write(&no_events, "door_id,at,kind\n").expect("events");
+    let csv = doorwatch([
+        "diagnose",
+        &s(&fleet),
+        "--model",
+        &s(&model),
+        "--format",
+        "csv",
+        "--calibrate",
+        "off",
+        "--history",
+        "on",
+        "--events",
+        &s(&no_events),
+    ])
+    .success()
+    .stdout();
+    let mut rows = csv.lines();
+    let header: Vec<&str> = rows.next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).expect(n);
+    let (d, o, v, c) = (
+        col("door_id"),
+        col("operation_id"),
+        col("verdict"),
+        col("class"),
+    );
+    let expected: BTreeSet<(String, String, String, String)> = rows
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[d].into(), f[o].into(), f[v].into(), f[c].into())
+        })
+        .collect();
+    let total = expected.len();
+    assert!(total >= 80, "{total} operations");
+
+    // Uninterrupted.
+    let model_arg = ["--model", model.to_str().expect("utf8")];
+    let db2 = dir.join("straight.sqlite");
+    let serve = Serve::start_with(&model_arg, &db2, &dir.join("s2.log"), &[]);
+    doorwatch([
+        "replay",
+        &s(&fleet),
+        "--to",
+        &serve.url,
+        "--concurrency",
+        "1",
+    ])
+    .success();
+    drop(serve);
+    let straight = door_states(&db2);
+    assert_eq!(straight.len(), 3);
+
+    // Killed after 30 acknowledgements, restarted, replayed again.
+    let db = dir.join("killed.sqlite");
+    let acks = dir.join("acked.tsv");
+    let mut serve = Serve::start_with(&model_arg, &db, &dir.join("s1.log"), &[]);
+    let replay = Command::new(bin())
+        .args([
+            "replay",
+            &s(&fleet),
+            "--to",
+            &serve.url,
+            "--concurrency",
+            "1",
+            "--ack-log",
+        ])
+        .arg(&acks)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn replay");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while lines(&acks).len() < 30 {
+        assert!(
+            Instant::now() < deadline,
+            "no progress:\n{}",
+            serve.stderr()
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    serve.child.kill().expect("kill -9");
+    serve.child.wait().expect("reap");
+    let _ = replay.wait_with_output();
+    let acked: BTreeSet<String> = lines(&acks).into_iter().collect();
+    assert!(
+        acked.len() < total,
+        "killed too late: {} of {total}",
+        acked.len()
+    );
+    let serve = Serve::start_with(&model_arg, &db, &dir.join("s3.log"), &[]);
+    doorwatch([
+        "replay",
+        &s(&fleet),
+        "--to",
+        &serve.url,
+        "--concurrency",
+        "1",
+    ])
+    .success();
+    let got: BTreeSet<(String, String, String, String)> = {
+        let c = rusqlite::Connection::open(&db).expect("db");
+        let mut st = c
+            .prepare("SELECT door_id, operation_id, verdict, class FROM operations")
+            .expect("sql");
+        st.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))
+            .expect("query")
+            .map(|r| r.expect("row"))
+            .collect()
+    };
+    for a in &acked {
+        let (door, id) = a.split_once('\t').expect("tab");
+        assert!(
+            got.iter().any(|g| g.0 == door && g.1 == id),
+            "acknowledged {a} lost"
+        );
+    }
+    assert_eq!(got, expected, "service verdicts = doorwatch diagnose");
+    assert_eq!(
+        door_states(&db),
+        straight,
+        "door states after kill -9 and restart"
+    );
+    drop(serve);
+}

@@ -45,6 +45,20 @@ pub enum StoreError {
         /// What is wrong.
         message: String,
     },
+    /// The thing a write refers to does not exist.
+    #[error("no {what}")]
+    NotFound {
+        /// What (e.g. `alarm 7`).
+        what: String,
+    },
+    /// An alarm's state does not allow the action.
+    #[error("alarm {alarm_id}: {message}")]
+    Transition {
+        /// The alarm.
+        alarm_id: i64,
+        /// Why.
+        message: String,
+    },
     /// The same `operation_id` is already stored for the door with different content.
     #[error(
         "operation `{operation_id}` of door `{door_id}` is already stored (received {received_at}) with different content; operation ids must be unique per door"

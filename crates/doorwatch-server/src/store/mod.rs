@@ -12,15 +12,22 @@
 //! - [`codec`]: the raw-samples blob;
 //! - [`views`]: the rows handed out (serde types), backend-independent;
 //! - `writer`: the writer thread and its group commit, which knows no SQL;
-//! - `write`: one batch as one SQLite transaction (operation, samples, door state row);
+//! - `write`: one batch as one SQLite transaction (operation, samples, door summary);
+//! - `book`: the writer's cache of door states and active alarms ([`PerDoor`] judges);
+//! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
+//! - [`export`]: closed alarms' operations as a labelled training set;
 //! - `queries`: the read pool and the queries;
 //! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
 //!
 //! [`Store`]'s public methods are the whole interface the service uses (submit, close,
 //! `last_seq`, `commits`, and the queries): the surface a storage trait would have.
 
+mod alarms;
+mod book;
 pub mod codec;
 pub mod error;
+mod events;
+pub mod export;
 pub mod fingerprint;
 mod queries;
 pub mod schema;
@@ -28,18 +35,20 @@ pub mod views;
 mod write;
 mod writer;
 
+pub use book::PerDoor;
 pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
 pub use schema::{MIGRATIONS, migrate};
 pub use views::{
-    Counts, DoorSummary, LatestOperation, OperationDetail, OperationSummary, OpsQuery, Origin,
-    SixParams, StoredLimits, Totals, Written, train_of,
+    AlarmQuery, AlarmRecord, AlarmSeverity, Change, Counts, DoorSummary, EventRecord,
+    LatestOperation, NewEvent, OperationDetail, OperationSummary, OpsQuery, Origin, SixParams,
+    StoredLimits, StoredState, Totals, Written, train_of,
 };
-pub use writer::Answer;
+pub use writer::{Answer, Judgement, Reply};
 
 use doorwatch::Operation;
-use doorwatch::diagnose::Diagnosis;
+use doorwatch::door::alarm::AlarmAction;
 use error::sql;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -54,8 +63,14 @@ pub struct Store {
 impl Store {
     /// Opens the database at `path` (created if missing), migrates it, and starts the
     /// writer thread. `keep_samples`: also store the raw samples of new operations.
-    /// `max_batch`: the most operations one group commit takes.
-    pub fn open(path: &Path, keep_samples: bool, max_batch: usize) -> Result<Store, StoreError> {
+    /// `max_batch`: the most operations one group commit takes. `per_door`: the model
+    /// that judges [`Judgement::Estimated`] operations with their door's state.
+    pub fn open(
+        path: &Path,
+        keep_samples: bool,
+        max_batch: usize,
+        per_door: Option<PerDoor>,
+    ) -> Result<Store, StoreError> {
         let mut conn = schema::open_writer(path)?;
         let last: i64 = conn
             .query_row("SELECT COALESCE(max(seq), 0) FROM operations", [], |r| {
@@ -63,8 +78,9 @@ impl Store {
             })
             .map_err(sql(path))?;
         let wpath = path.to_path_buf();
+        let mut doors = book::DoorBook::new(path, per_door);
         let writer = writer::Writer::spawn(path, last, max_batch, move |batch| {
-            write::write_batch(&mut conn, &wpath, batch, keep_samples)
+            write::write_batch(&mut conn, &wpath, batch, keep_samples, &mut doors)
         })?;
         Ok(Store {
             path: path.to_path_buf(),
@@ -89,11 +105,36 @@ impl Store {
         self.writer.commits()
     }
 
-    /// Queues one diagnosed operation for the writer. The receiver resolves after the
-    /// transaction holding it has committed (or failed): only then may the sender be
-    /// acknowledged.
-    pub fn submit(&self, op: Arc<Operation>, diagnosis: Diagnosis, origin: Origin) -> Answer {
-        self.writer.submit(op, diagnosis, origin)
+    /// Queues one operation for the writer, diagnosed or estimated
+    /// ([`Judgement`]). The receiver resolves after the transaction holding it has
+    /// committed (or failed): only then may the sender be acknowledged.
+    pub fn submit(&self, op: Arc<Operation>, judgement: Judgement, origin: Origin) -> Answer {
+        self.writer.submit(writer::Work::Operation {
+            op,
+            judgement: Some(judgement),
+            origin,
+        })
+    }
+
+    /// Queues a maintenance event (ordered with the operations).
+    pub fn submit_event(&self, event: NewEvent) -> Answer {
+        self.writer.submit(writer::Work::Event(event))
+    }
+
+    /// Queues a maintainer's action on an alarm (ordered with the operations).
+    pub fn submit_alarm(
+        &self,
+        alarm_id: i64,
+        action: AlarmAction,
+        note: Option<String>,
+        by: Option<String>,
+    ) -> Answer {
+        self.writer.submit(writer::Work::Alarm {
+            alarm_id,
+            action,
+            note,
+            by,
+        })
     }
 
     /// Stops accepting writes, lets the writer finish what is queued, and waits for it.
@@ -156,7 +197,7 @@ mod tests {
     #[test]
     fn queued_writes_share_commits_and_each_is_answered_after_its_commit() {
         let path = temp("group");
-        let store = Store::open(&path, true, 256).expect("open");
+        let store = Store::open(&path, true, 256, None).expect("open");
         let f = FakeDiagnoser::default();
         let jobs = 80;
         // Build everything first, then queue it in a tight loop: the writer's first
@@ -170,11 +211,13 @@ mod tests {
             .collect();
         let rxs: Vec<_> = prepared
             .into_iter()
-            .map(|(o, d)| store.submit(o, d, Origin::Http))
+            .map(|(o, d)| store.submit(o, Judgement::Done(d), Origin::Http))
             .collect();
         let mut seqs = Vec::new();
         for rx in rxs {
-            let w = rx.blocking_recv().expect("answered").expect("stored");
+            let Reply::Operation(w) = rx.blocking_recv().expect("answered").expect("stored") else {
+                panic!("not an operation reply")
+            };
             assert!(!w.duplicate);
             // Answered ⇒ committed: visible to a fresh connection.
             let c = Connection::open(&path).expect("reader");
@@ -201,11 +244,14 @@ mod tests {
         // A duplicate in the same queue is answered with the first copy.
         let o = op("0");
         let d = f.diagnose(&o);
-        let w = store
-            .submit(Arc::new(o), d, Origin::Mqtt)
+        let Reply::Operation(w) = store
+            .submit(Arc::new(o), Judgement::Done(d), Origin::Mqtt)
             .blocking_recv()
             .expect("answer")
-            .expect("dup");
+            .expect("dup")
+        else {
+            panic!("not an operation reply")
+        };
         assert!(w.duplicate);
         assert_eq!(w.seq, seqs[0]);
         assert_eq!(store.totals().expect("totals").operations, jobs);

@@ -23,7 +23,10 @@ pub(crate) struct Readers(Mutex<Vec<Connection>>);
 const POOL: usize = 8;
 
 impl Store {
-    fn read<R>(&self, f: impl FnOnce(&Connection) -> rusqlite::Result<R>) -> Result<R, StoreError> {
+    pub(super) fn read<R>(
+        &self,
+        f: impl FnOnce(&Connection) -> rusqlite::Result<R>,
+    ) -> Result<R, StoreError> {
         let e = sql(&self.path);
         let conn = self
             .readers
@@ -146,29 +149,6 @@ impl Store {
         Ok(rows)
     }
 
-    /// Fault verdicts, newest first: at most `limit`, received at or after `since_ms`,
-    /// of one door if `door_id` is given.
-    pub fn alarms(
-        &self,
-        since_ms: Option<i64>,
-        door_id: Option<&str>,
-        limit: usize,
-    ) -> Result<Vec<OperationSummary>, StoreError> {
-        let text = format!(
-            "SELECT {SUMMARY_COLUMNS} FROM operations o
-             WHERE verdict = 'fault' AND received_ms >= ?1 AND (?2 IS NULL OR door_id = ?2)
-             ORDER BY seq DESC LIMIT ?3"
-        );
-        self.read(|c| {
-            let mut st = c.prepare_cached(&text)?;
-            let rows = st.query_map(
-                params![since_ms.unwrap_or(i64::MIN), door_id, limit as i64],
-                summary_row,
-            )?;
-            rows.collect()
-        })
-    }
-
     /// One operation in full, or `None` if it is not stored.
     pub fn operation(
         &self,
@@ -185,10 +165,10 @@ impl Store {
             st.query_row(params![door_id, operation_id], |r| {
                 Ok((
                     summary_row(r)?,
-                    r.get::<_, String>(23)?,
-                    r.get::<_, Option<i64>>(24)?,
-                    r.get::<_, Option<i64>>(25)?,
-                    r.get::<_, Option<Vec<u8>>>(26)?,
+                    r.get::<_, String>(27)?,
+                    r.get::<_, Option<i64>>(28)?,
+                    r.get::<_, Option<i64>>(29)?,
+                    r.get::<_, Option<Vec<u8>>>(30)?,
                 ))
             })
             .optional()
@@ -220,7 +200,8 @@ impl Store {
 const SUMMARY_COLUMNS: &str = "o.seq, o.door_id, o.operation_id, o.received_ms, o.source,
     o.profile_s, o.label, o.verdict, o.class, o.reason, o.spe, o.t2, o.phi,
     o.spe_limit, o.t2_limit, o.phi_limit,
-    o.j_c, o.alpha_c, o.beta_c, o.j_o, o.alpha_o, o.beta_o, o.top_contributor";
+    o.j_c, o.alpha_c, o.beta_c, o.j_o, o.alpha_o, o.beta_o, o.top_contributor,
+    o.started_ms, o.late, o.alarm_id, o.door_report";
 
 fn verdict_of(s: &str, col: usize) -> rusqlite::Result<Verdict> {
     match s {
@@ -271,5 +252,28 @@ fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
         },
         params,
         top_contributor: r.get(22)?,
+        started_at: r.get::<_, Option<i64>>(23)?.map(format_rfc3339_ms),
+        late: r.get(24)?,
+        alarm_id: r.get(25)?,
+        door: match r.get::<_, Option<String>>(26)? {
+            Some(t) => Some(serde_json::from_str(&t).map_err(|e| {
+                rusqlite::Error::FromSqlConversionFailure(26, rusqlite::types::Type::Text, e.into())
+            })?),
+            None => None,
+        },
     })
+}
+
+impl Store {
+    /// The setting of the door's latest operation (by start time), if it has any.
+    pub fn latest_profile(&self, door_id: &str) -> Result<Option<f64>, StoreError> {
+        self.read(|c| {
+            c.prepare_cached(
+                "SELECT profile_s FROM operations WHERE door_id = ?1
+                 ORDER BY coalesce(started_ms, received_ms) DESC, seq DESC LIMIT 1",
+            )?
+            .query_row([door_id], |r| r.get(0))
+            .optional()
+        })
+    }
 }

@@ -8,7 +8,10 @@ use std::path::Path;
 /// The schema, one migration per version. Version `k` (1-based) is
 /// `MIGRATIONS[k - 1]`; a database at version `v` gets every later migration, each in
 /// its own transaction together with the update of `schema_version`.
-pub const MIGRATIONS: &[&str] = &[include_str!("migrations/0001_init.sql")];
+pub const MIGRATIONS: &[&str] = &[
+    include_str!("migrations/0001_init.sql"),
+    include_str!("migrations/0002_door_state.sql"),
+];
 
 /// How long a connection waits for a lock before it gives up.
 pub(crate) const BUSY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);

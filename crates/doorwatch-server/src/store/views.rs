@@ -2,7 +2,10 @@
 //! the answers of a write. Nothing here knows SQL.
 
 use doorwatch::Strokes;
+use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::{Diagnosis, OperationParams, Verdict};
+use doorwatch::door::alarm::AlarmState;
+use doorwatch::door::{DoorReport, DoorState};
 use serde::{Deserialize, Serialize};
 
 /// Where an operation came from.
@@ -128,6 +131,14 @@ pub struct OperationSummary {
     pub params: Option<SixParams>,
     /// The variable contributing most.
     pub top_contributor: Option<String>,
+    /// When the operation started, RFC 3339 UTC (`None`: not sent).
+    pub started_at: Option<String>,
+    /// Judged as a late arrival (the door's state was not changed).
+    pub late: bool,
+    /// The alarm a fault verdict opened or was counted on.
+    pub alarm_id: Option<i64>,
+    /// What the door's state said (per-door diagnosis only).
+    pub door: Option<DoorReport>,
 }
 
 /// A door with its latest verdict and counts (`GET /api/v1/doors`).
@@ -194,6 +205,12 @@ pub struct Written {
     pub duplicate: bool,
     /// The stored diagnosis (for a duplicate: the first one).
     pub diagnosis: Diagnosis,
+    /// What the door's state said (per-door diagnosis only).
+    pub door: Option<DoorReport>,
+    /// The alarm a fault verdict was counted on.
+    pub alarm_id: Option<i64>,
+    /// Judged as a late arrival (started before the door's latest operation).
+    pub late: bool,
 }
 
 /// Totals for `/health`.
@@ -219,4 +236,121 @@ pub struct OpsQuery {
     /// True: the most recent `limit` rows (still listed oldest first); false: the first
     /// `limit` rows after the cursor.
     pub latest: bool,
+}
+
+/// Who changed an alarm, and when.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Change {
+    /// Free text (a name or a token's name).
+    pub by: Option<String>,
+    /// When, RFC 3339 UTC.
+    pub at: String,
+}
+
+/// An alarm record (`GET /api/v1/alarms`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AlarmRecord {
+    /// The alarm's number.
+    pub alarm_id: i64,
+    /// The door.
+    pub door_id: String,
+    /// `open`, `acknowledged` or `closed`.
+    pub state: AlarmState,
+    /// Start (receive time when unknown) of the operation that opened it, RFC 3339 UTC.
+    pub opened_at: String,
+    /// `seq` of that operation.
+    pub opened_seq: i64,
+    /// The class diagnosed at opening.
+    pub class: String,
+    /// SPE, T² and φ at opening.
+    pub severity: AlarmSeverity,
+    /// The health index at opening (per-door state only).
+    pub health_index: Option<f64>,
+    /// Its slope per operation at opening.
+    pub trend: Option<f64>,
+    /// Whether the trend alarm opened it (before any point alarm).
+    pub trend_alarm: bool,
+    /// Fault verdicts counted on it so far.
+    pub faults: i64,
+    /// `seq` of its latest fault operation.
+    pub last_seq: i64,
+    /// Start of its latest fault operation, RFC 3339 UTC.
+    pub last_fault_at: String,
+    /// Acknowledgement, if any.
+    pub acknowledged: Option<Change>,
+    /// Closing, if closed.
+    pub closed: Option<Change>,
+    /// At closing: the fault class confirmed, `false_alarm` or `no_fault_found`.
+    pub finding: Option<String>,
+    /// The maintainer's note at closing.
+    pub note: Option<String>,
+}
+
+/// The detection statistics an alarm opened with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AlarmSeverity {
+    /// SPE (Q).
+    pub spe: Option<f64>,
+    /// Hotelling T².
+    pub t2: Option<f64>,
+    /// φ.
+    pub phi: Option<f64>,
+}
+
+/// Which alarms to list.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct AlarmQuery {
+    /// Only alarms in this state.
+    pub state: Option<AlarmState>,
+    /// Only this door's.
+    pub door_id: Option<String>,
+    /// Only alarms whose latest fault started at or after this, ms since the epoch.
+    pub since_ms: Option<i64>,
+    /// At most this many (newest first).
+    pub limit: usize,
+}
+
+/// A maintenance event as stored (`GET /api/v1/doors/{door_id}/events`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EventRecord {
+    /// The event's number.
+    pub event_id: i64,
+    /// The door.
+    pub door_id: String,
+    /// `maintenance`, `replacement` or `inspection`.
+    pub kind: EventKind,
+    /// When it was done, RFC 3339 UTC.
+    pub at: String,
+    /// Free text.
+    pub note: Option<String>,
+    /// Who recorded it.
+    pub by: Option<String>,
+    /// When the service stored it, RFC 3339 UTC.
+    pub received_at: String,
+    /// Whether it started a new commissioning of the door.
+    pub recommissioned: bool,
+}
+
+/// A new maintenance event.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NewEvent {
+    /// The door.
+    pub door_id: String,
+    /// What was done.
+    pub kind: EventKind,
+    /// When, ms since the epoch.
+    pub at_ms: i64,
+    /// Free text.
+    pub note: Option<String>,
+    /// Who.
+    pub by: Option<String>,
+}
+
+/// A door's stored state and the report of its latest applied operation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredState {
+    /// The state.
+    pub state: DoorState,
+    /// The latest report, if an operation was applied.
+    pub report: Option<DoorReport>,
 }

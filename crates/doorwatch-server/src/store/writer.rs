@@ -8,25 +8,66 @@
 //! ([`super::write::write_batch`] for SQLite).
 
 use super::error::{BatchError, StoreError};
-use super::views::{Origin, Written};
+use super::views::{AlarmRecord, EventRecord, NewEvent, Origin, Written};
 use super::write::BatchResult;
 use doorwatch::Operation;
 use doorwatch::diagnose::Diagnosis;
+use doorwatch::door::Estimated;
+use doorwatch::door::alarm::AlarmAction;
 use std::path::Path;
 use std::sync::atomic::{AtomicI64, Ordering};
 use std::sync::{Arc, Mutex, mpsc};
 use std::thread::JoinHandle;
 
-/// One queued write: a diagnosed operation and where to send the answer.
+/// How an operation is judged: already diagnosed (stateless), or estimated and to be
+/// judged with its door's state in the transaction that stores it.
+pub enum Judgement {
+    /// The diagnosis, made without door state.
+    Done(Diagnosis),
+    /// The estimation, to be finished with the door's state
+    /// ([`doorwatch::door::Fleet::judge`]).
+    Estimated(Estimated),
+}
+
+/// What one queued write does.
+pub(crate) enum Work {
+    /// Store an operation (and advance its door's state).
+    Operation {
+        op: Arc<Operation>,
+        /// Taken by the writer (`None` after).
+        judgement: Option<Judgement>,
+        origin: Origin,
+    },
+    /// Store a maintenance event (and re-commission the door).
+    Event(NewEvent),
+    /// Acknowledge or close an alarm.
+    Alarm {
+        alarm_id: i64,
+        action: AlarmAction,
+        note: Option<String>,
+        by: Option<String>,
+    },
+}
+
+/// The answer to one write.
+#[derive(Debug)]
+pub enum Reply {
+    /// An operation stored (or found stored).
+    Operation(Written),
+    /// An event stored.
+    Event(EventRecord),
+    /// An alarm after the change.
+    Alarm(AlarmRecord),
+}
+
+/// One queued write and where to send the answer.
 pub(crate) struct WriteJob {
-    pub(crate) op: Arc<Operation>,
-    pub(crate) diagnosis: Diagnosis,
-    pub(crate) origin: Origin,
-    reply: tokio::sync::oneshot::Sender<Result<Written, StoreError>>,
+    pub(crate) work: Work,
+    reply: tokio::sync::oneshot::Sender<Result<Reply, StoreError>>,
 }
 
 /// The receiving end of one write: resolves after its transaction committed or failed.
-pub type Answer = tokio::sync::oneshot::Receiver<Result<Written, StoreError>>;
+pub type Answer = tokio::sync::oneshot::Receiver<Result<Reply, StoreError>>;
 
 /// The writer thread, its queue and its counters.
 pub(crate) struct Writer {
@@ -46,7 +87,7 @@ impl Writer {
         write: F,
     ) -> Result<Writer, StoreError>
     where
-        F: FnMut(&[WriteJob]) -> Result<BatchResult, BatchError> + Send + 'static,
+        F: FnMut(&mut [WriteJob]) -> Result<BatchResult, BatchError> + Send + 'static,
     {
         let last_seq = Arc::new(AtomicI64::new(last_seq));
         let commits = Arc::new(AtomicI64::new(0));
@@ -81,19 +122,9 @@ impl Writer {
     }
 
     /// Queues one write.
-    pub(crate) fn submit(
-        &self,
-        op: Arc<Operation>,
-        diagnosis: Diagnosis,
-        origin: Origin,
-    ) -> Answer {
+    pub(crate) fn submit(&self, work: Work) -> Answer {
         let (reply, rx) = tokio::sync::oneshot::channel();
-        let job = WriteJob {
-            op,
-            diagnosis,
-            origin,
-            reply,
-        };
+        let job = WriteJob { work, reply };
         let guard = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
         match guard.as_ref() {
             Some(tx) => {
@@ -126,7 +157,7 @@ fn group_commit<F>(
     last_seq: &AtomicI64,
     commits: &AtomicI64,
 ) where
-    F: FnMut(&[WriteJob]) -> Result<BatchResult, BatchError>,
+    F: FnMut(&mut [WriteJob]) -> Result<BatchResult, BatchError>,
 {
     while let Ok(first) = rx.recv() {
         let mut batch = vec![first];
@@ -136,7 +167,7 @@ fn group_commit<F>(
                 Err(_) => break,
             }
         }
-        match write(&batch) {
+        match write(&mut batch) {
             Ok((results, newest)) => {
                 commits.fetch_add(1, Ordering::Relaxed);
                 if let Some(seq) = newest {
@@ -163,6 +194,18 @@ fn group_commit<F>(
 }
 
 #[cfg(test)]
+impl Work {
+    /// A stateless operation write from HTTP (tests).
+    pub(crate) fn operation(op: Operation, d: Diagnosis) -> Work {
+        Work::Operation {
+            op: Arc::new(op),
+            judgement: Some(Judgement::Done(d)),
+            origin: Origin::Http,
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use crate::fake::FakeDiagnoser;
@@ -171,7 +214,7 @@ mod tests {
 
     #[test]
     fn a_failed_batch_answers_every_job_with_one_shared_cause() {
-        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 64, |batch: &[WriteJob]| {
+        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 64, |batch: &mut [WriteJob]| {
             Err(BatchError::Corrupt {
                 path: "x.sqlite".into(),
                 what: format!("{} jobs", batch.len()),
@@ -184,7 +227,7 @@ mod tests {
             .map(|k| {
                 let o = op(&k.to_string());
                 let d = f.diagnose(&o);
-                writer.submit(Arc::new(o), d, Origin::Http)
+                writer.submit(Work::operation(o, d))
             })
             .collect();
         let mut causes = Vec::new();
@@ -213,9 +256,7 @@ mod tests {
         writer.close();
         let late = op("late");
         let d = f.diagnose(&late);
-        let gone = writer
-            .submit(Arc::new(late), d, Origin::Http)
-            .blocking_recv();
+        let gone = writer.submit(Work::operation(late, d)).blocking_recv();
         assert!(matches!(gone, Ok(Err(StoreError::WriterGone))));
     }
 }

@@ -91,7 +91,18 @@ fn an_accepted_operation_is_answered_stored_and_listed() {
         "{}",
         alarms.text
     );
-    assert_eq!(alarms.json[0]["operation_id"], "op-2");
+    assert_eq!(
+        alarms.json[0]["opened_seq"], b.json["seq"],
+        "{}",
+        alarms.text
+    );
+    assert_eq!(alarms.json[0]["alarm_id"], b.json["alarm_id"]);
+    assert_eq!(alarms.json[0]["state"], "open");
+    assert_eq!(alarms.json[0]["class"], "roller");
+    assert!(
+        a.json.get("alarm_id").is_none(),
+        "a healthy verdict has no alarm"
+    );
 
     let detail = get(&format!("{}/api/v1/operations/T01-D3/op-2", s.url));
     assert_eq!(detail.status, 200, "{}", detail.text);
@@ -409,8 +420,17 @@ fn queries_page_filter_and_refuse_nonsense() {
         get(&url("?since=0")).json.as_array().map(Vec::len),
         Some(10)
     );
+    // Faults at 0, 3, 6, 9: one alarm for the door's episode, counting all four.
     let alarms = get(&format!("{}/api/v1/alarms?door=T03-D2&limit=2", s.url));
-    assert_eq!(ids(&alarms), ["9", "6"], "newest first");
+    let list = alarms.json.as_array().expect("array");
+    assert_eq!(list.len(), 1, "{}", alarms.text);
+    assert_eq!(list[0]["faults"], 4, "{}", alarms.text);
+    assert_eq!(list[0]["opened_seq"], all.json[0]["seq"]);
+    assert_eq!(list[0]["last_seq"], all.json[9]["seq"]);
+    assert_eq!(
+        get(&format!("{}/api/v1/alarms?door=T03-D1", s.url)).json,
+        serde_json::json!([])
+    );
 
     for (q, fragment) in [
         ("?limit=0", "`limit=0`"),

@@ -292,4 +292,16 @@ fn the_dashboard_shows_the_fleet_opens_a_trend_and_updates_live() {
     driver.click(&link);
     driver.wait_for("svg.bars", 20.0);
     driver.wait_for("svg[aria-label='Motor current (A)']", 5.0);
+
+    // The alarm workflow: the worn door's alarm, acknowledged by a real click on the
+    // alarms page (its served script posts the form as JSON to the API).
+    driver.go(&format!("{}/alarms", s.url));
+    let button = driver.wait_for("tr.alarm.open form.act button", 20.0);
+    driver.click(&button);
+    driver.wait_for("tr.alarm.acknowledged", 20.0);
+    let a = get(&format!("{}/api/v1/alarms?door=T01-D3", s.url));
+    assert_eq!(a.json[0]["state"], "acknowledged", "{}", a.text);
+    driver.go(&format!("{}/alarms?state=closed", s.url));
+    driver.wait_for("a.filter.on[href='/alarms?state=closed']", 20.0);
+    assert!(driver.find("tr.alarm").is_none(), "no closed alarm yet");
 }

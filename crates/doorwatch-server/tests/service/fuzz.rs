@@ -110,7 +110,8 @@ fn mutated_payloads_never_leave_a_partial_write() {
         keep_samples: true,
         ..ServiceConfig::default()
     };
-    let svc = Arc::new(Service::new(cfg, Arc::new(FakeDiagnoser::default())).expect("service"));
+    let svc =
+        Arc::new(Service::new(cfg, Arc::new(FakeDiagnoser::default()).into()).expect("service"));
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()

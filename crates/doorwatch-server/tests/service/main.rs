@@ -6,6 +6,8 @@ mod support;
 
 mod api;
 mod browser;
+mod doors;
 mod fuzz;
+mod learn;
 mod mqtt;
 mod openapi;

@@ -140,6 +140,21 @@ fn check(d: &Value, method: &str, path: &str, a: &Answer) {
         a.status,
         a.text
     );
+    let lines = &r["content"]["application/x-ndjson"]["schema"];
+    if lines.is_object() {
+        assert!(
+            a.content_type.starts_with("application/x-ndjson"),
+            "{method} {path}: content type {}",
+            a.content_type
+        );
+        for (k, line) in a.text.lines().enumerate() {
+            let v: Value = serde_json::from_str(line).expect("a JSON line");
+            let mut problems = Vec::new();
+            validate(d, lines, &v, &format!("line {}", k + 1), &mut problems);
+            assert!(problems.is_empty(), "{method} {path}: {problems:#?}");
+        }
+        return;
+    }
     let schema = &r["content"]["application/json"]["schema"];
     assert!(
         a.content_type.starts_with("application/json"),
@@ -246,9 +261,106 @@ fn every_answer_of_the_service_matches_the_description() {
         "/doors/nope/operations",
         None,
     );
-    for q in ["", "?door=T01-D1", "?since=0&limit=5", "?bad=1"] {
+    for q in [
+        "",
+        "?door=T01-D1",
+        "?since=0&limit=5",
+        "?bad=1",
+        "?state=open",
+        "?state=no",
+    ] {
         call("GET", "/alarms", &format!("/alarms{q}"), None);
     }
+    let alarm = call("GET", "/alarms", "/alarms?state=open", None).json[0]["alarm_id"]
+        .as_i64()
+        .expect("the fault opened an alarm");
+    let ack = "/alarms/{alarm_id}/acknowledge";
+    let close = "/alarms/{alarm_id}/close";
+    let j = |v: serde_json::Value| Some(serde_json::to_vec(&v).expect("json"));
+    for (route, concrete, b, status) in [
+        (
+            ack,
+            format!("/alarms/{alarm}/acknowledge"),
+            j(serde_json::json!({"by": "x"})),
+            200,
+        ),
+        (
+            ack,
+            format!("/alarms/{alarm}/acknowledge"),
+            j(serde_json::json!({})),
+            409,
+        ),
+        (
+            ack,
+            "/alarms/77777/acknowledge".to_string(),
+            j(serde_json::json!({})),
+            404,
+        ),
+        (
+            close,
+            format!("/alarms/{alarm}/close"),
+            j(serde_json::json!({"finding": "?"})),
+            422,
+        ),
+        (
+            close,
+            format!("/alarms/{alarm}/close"),
+            Some(b"[".to_vec()),
+            400,
+        ),
+        (
+            close,
+            format!("/alarms/{alarm}/close"),
+            j(serde_json::json!({"finding": "false_alarm", "note": "adjusted"})),
+            200,
+        ),
+    ] {
+        assert_eq!(
+            call("POST", route, &concrete, b).status,
+            status,
+            "{concrete}"
+        );
+    }
+    let export = call("GET", "/export/labelled", "/export/labelled", None);
+    assert!(
+        export.text.lines().count() >= 1,
+        "the closed alarm's operation is exported: {}",
+        export.text
+    );
+    call(
+        "GET",
+        "/export/labelled",
+        "/export/labelled?healthy=x",
+        None,
+    );
+    let ev = "/doors/{door_id}/events";
+    assert_eq!(
+        call(
+            "POST",
+            ev,
+            "/doors/T01-D1/events",
+            j(serde_json::json!({"kind": "inspection", "at": "2026-01-01T10:00:00Z"}))
+        )
+        .status,
+        201
+    );
+    assert_eq!(
+        call(
+            "POST",
+            ev,
+            "/doors/T01-D1/events",
+            j(serde_json::json!({"kind": "inspection", "at": "noon"}))
+        )
+        .status,
+        422
+    );
+    assert_eq!(
+        call("GET", ev, "/doors/T01-D1/events", None)
+            .json
+            .as_array()
+            .map(Vec::len),
+        Some(1)
+    );
     for q in ["", "?samples=false", "?samples=maybe"] {
         call(
             "GET",

@@ -99,6 +99,15 @@ impl TestServer {
     }
 
     pub fn start_with(name: &str, tweak: impl FnOnce(&mut ServiceConfig)) -> TestServer {
+        Self::start_engine(name, tweak, Arc::new(FakeDiagnoser::default()).into())
+    }
+
+    /// A server with `engine` diagnosing.
+    pub fn start_engine(
+        name: &str,
+        tweak: impl FnOnce(&mut ServiceConfig),
+        engine: doorwatch_server::Engine,
+    ) -> TestServer {
         let dir = TempDir::new(name);
         let mut cfg = ServiceConfig {
             db: dir.join("doorwatch.sqlite"),
@@ -107,13 +116,27 @@ impl TestServer {
             ..ServiceConfig::default()
         };
         tweak(&mut cfg);
-        let server = Server::start(cfg, Arc::new(FakeDiagnoser::default())).expect("start server");
+        let server = Server::start(cfg, engine).expect("start server");
         let url = server.url();
         TestServer {
             server: Some(server),
             dir,
             url,
         }
+    }
+
+    /// Starts the server again on the same database and directory.
+    pub fn restart(&mut self, engine: doorwatch_server::Engine) {
+        self.stop();
+        let cfg = ServiceConfig {
+            db: self.db(),
+            listen: "127.0.0.1:0".into(),
+            model: "restarted".into(),
+            ..ServiceConfig::default()
+        };
+        let server = Server::start(cfg, engine).expect("restart server");
+        self.url = server.url();
+        self.server = Some(server);
     }
 
     pub fn db(&self) -> PathBuf {
@@ -277,4 +300,14 @@ pub fn wait_until(secs: f64, what: &str, mut f: impl FnMut() -> bool) {
         );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
+}
+
+/// POSTs `body` with the given `Content-Type`.
+pub fn post_typed(url: &str, body: &[u8], content_type: &str) -> Answer {
+    answer(
+        agent()
+            .post(url)
+            .header("content-type", content_type)
+            .send(body),
+    )
 }

@@ -54,11 +54,23 @@ const EXCLUDE_ALPHA: f64 = 1e-5;
 /// degrees of freedom, two-sided, Bonferroni over the six parameters, significance
 /// `alpha`. With few doors the bound is wide, as it must be: the spread itself is
 /// uncertain, and a tight bound would refuse healthy doors far from the others.
+///
+/// From [`NORMAL_DOF`] degrees of freedom on (and for "no calibration", `doors =
+/// usize::MAX`) the normal quantile is used: it differs from Student's by less than
+/// 1e-4 there, and the t quantile's numerical inversion gets slow without bound as the
+/// degrees of freedom grow.
 pub fn between_quantile(doors: usize, alpha: f64) -> f64 {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
+    use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+    let p = 1.0 - alpha / 12.0;
     let dof = doors.saturating_sub(1).max(1) as f64;
-    StudentsT::new(0.0, 1.0, dof).map_or(f64::INFINITY, |t| t.inverse_cdf(1.0 - alpha / 12.0))
+    if dof >= NORMAL_DOF {
+        return Normal::standard().inverse_cdf(p);
+    }
+    StudentsT::new(0.0, 1.0, dof).map_or(f64::INFINITY, |t| t.inverse_cdf(p))
 }
+
+/// Degrees of freedom from which [`between_quantile`] is the normal quantile.
+pub const NORMAL_DOF: f64 = 1e5;
 
 type M6 = SMatrix<f64, 6, 6>;
 type V6 = SVector<f64, 6>;
@@ -380,6 +392,19 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
+
+    #[test]
+    fn the_between_quantile_is_students_t_and_the_normal_one_for_many_doors() {
+        // scipy.stats.t.ppf(1 - 0.001/12, 4) = 13.65312, norm.ppf(1 - 0.001/12) = 3.76482,
+        // t.ppf(1 - 0.001/12, 99999) = 3.76497.
+        assert!((between_quantile(5, 0.001) - 13.65312).abs() < 1e-3);
+        let t0 = std::time::Instant::now();
+        let z = between_quantile(usize::MAX, 0.001);
+        assert!((z - 3.7648).abs() < 1e-3, "{z}");
+        assert!(t0.elapsed().as_millis() < 50, "{:?}", t0.elapsed());
+        let below = between_quantile(NORMAL_DOF as usize, 0.001);
+        assert!((below - z).abs() < 1e-3, "{below} vs {z}");
+    }
 
     fn fleet(seed: u64, doors: usize, ops: usize, coef: [f64; 6]) -> Vec<DoorSeries> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);

@@ -68,8 +68,8 @@ pub use config::{
 };
 pub(crate) use model::Prepared;
 pub use model::{
-    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, OLDEST_FORMAT_VERSION, PaperModel, Scratch,
-    SkippedOperation, TrainingSummary,
+    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, NORMAL, OLDEST_FORMAT_VERSION, PaperModel,
+    Scratch, SkippedOperation, TrainingSummary,
 };
 pub use reference::{Lookup, Reference, SettingReference};
 pub use result::{Diagnoser, Diagnosis, Verdict};

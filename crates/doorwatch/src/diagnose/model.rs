@@ -23,8 +23,8 @@ pub const FORMAT_VERSION: u32 = 2;
 /// The oldest model-file version this build reads.
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
-/// The label of healthy operations.
-pub(super) const NORMAL: &str = "normal";
+/// The label (and class) of healthy operations.
+pub const NORMAL: &str = "normal";
 /// The class of a fault no method can name.
 const UNKNOWN: &str = "unknown";
 

@@ -73,6 +73,7 @@
 //! `reason` says trend) is raised before the point alarm when both the level's and the
 //! slope's lower 99.9 % bounds are above [`HistoryConfig::trend_alarm_level`] and zero.
 
+pub mod alarm;
 mod config;
 mod evaluate;
 mod fleet;
@@ -91,7 +92,7 @@ pub use job::{
     door_events, observation, unix_seconds,
 };
 pub use state::{DoorReport, DoorState, Phase, STATE_VERSION};
-pub use step::Observation;
+pub use step::{Estimated, Judged, Observation};
 
 /// Errors of per-door state.
 #[derive(Debug, thiserror::Error)]

@@ -5,7 +5,7 @@ use super::fleet::{Fleet, M6, V6};
 use super::state::{DoorReport, DoorState, Phase};
 use super::trend::{hinge_fit, prognosis};
 use crate::dataset::Operation;
-use crate::diagnose::{Diagnosis, Scratch, Verdict};
+use crate::diagnose::{Diagnosis, DoorModel, Scratch, Verdict};
 
 /// When and in what conditions an operation happened (from the operation, or from the
 /// service's receive time).
@@ -46,6 +46,44 @@ fn median(rows: &[[f64; 6]]) -> V6 {
     })
 }
 
+/// An operation's estimation — stage 1, the expensive part of a diagnosis — made before
+/// its door's state is at hand: [`Estimated::of`] runs on any thread (it needs only the
+/// model), [`Fleet::apply`] then finishes the diagnosis with the door's state. The
+/// service estimates on its worker pool and applies in its writer, in the transaction
+/// that stores the operation and the door's new state.
+pub struct Estimated(Result<crate::diagnose::Prepared, String>);
+
+impl std::fmt::Debug for Estimated {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.0 {
+            Ok(p) => f
+                .debug_struct("Estimated")
+                .field("params", &p.est.params())
+                .finish_non_exhaustive(),
+            Err(reason) => f.debug_tuple("Estimated").field(reason).finish(),
+        }
+    }
+}
+
+impl Estimated {
+    /// Estimates `op`'s parameters with `model`'s estimator.
+    pub fn of(model: &DoorModel, op: &Operation, scratch: &mut Scratch) -> Self {
+        Estimated(model.prepare(op, scratch))
+    }
+}
+
+/// A diagnosis made with a door's state ([`Fleet::judge`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Judged {
+    /// The diagnosis.
+    pub diagnosis: Diagnosis,
+    /// What the door's state says.
+    pub report: DoorReport,
+    /// The operation started before the door's latest applied one (a late arrival): it
+    /// was judged against a copy of the door's state, which it left unchanged.
+    pub late: bool,
+}
+
 impl Fleet<'_> {
     /// Diagnoses `op` as the next operation of the door whose state is `state`, and
     /// advances the state. Never panics on bad data: an operation that cannot be
@@ -54,6 +92,60 @@ impl Fleet<'_> {
         &self,
         state: &mut DoorState,
         op: &Operation,
+        obs: Observation,
+        scratch: &mut Scratch,
+    ) -> (Diagnosis, DoorReport) {
+        let est = Estimated::of(self.model, op, scratch);
+        self.apply(state, op, est, obs, scratch)
+    }
+
+    /// [`step`](Self::step) in two halves, for an arrival order that is not time order:
+    /// an operation that started before the door's latest applied one (`obs.t <
+    /// state.last_t`) is judged against a copy of the current state — the closest to
+    /// the state at its time that is kept — and does not rewind or advance the door;
+    /// its `reason` says so. Any other operation is [`apply`](Self::apply)'d.
+    pub fn judge(
+        &self,
+        state: &mut DoorState,
+        op: &Operation,
+        est: Estimated,
+        obs: Observation,
+        scratch: &mut Scratch,
+    ) -> Judged {
+        let late = matches!((obs.t, state.last_t), (Some(t), Some(l)) if t < l);
+        if !late {
+            let (diagnosis, report) = self.apply(state, op, est, obs, scratch);
+            return Judged {
+                diagnosis,
+                report,
+                late,
+            };
+        }
+        let mut copy = state.clone();
+        let (mut diagnosis, report) = self.apply(&mut copy, op, est, obs, scratch);
+        let behind = state.last_t.zip(obs.t).map_or(0.0, |(l, t)| l - t);
+        let text = format!(
+            "late arrival: started {behind:.0} s before the door's latest operation; judged \
+             against the door's current state, which it leaves unchanged"
+        );
+        diagnosis.reason = Some(match diagnosis.reason.take() {
+            Some(r) => format!("{text}; {r}"),
+            None => text,
+        });
+        Judged {
+            diagnosis,
+            report,
+            late,
+        }
+    }
+
+    /// The second half of [`step`](Self::step): the diagnosis of an estimated
+    /// operation with the door's state, which it advances.
+    pub fn apply(
+        &self,
+        state: &mut DoorState,
+        op: &Operation,
+        est: Estimated,
         obs: Observation,
         scratch: &mut Scratch,
     ) -> (Diagnosis, DoorReport) {
@@ -71,7 +163,7 @@ impl Fleet<'_> {
             confidence: self.cfg.confidence,
             trend_alarm: false,
         };
-        let mut prep = match self.model.prepare(op, scratch) {
+        let mut prep = match est.0 {
             Ok(p) => p,
             Err(reason) => {
                 let mut d = self.model.blank(op);

@@ -1,0 +1,289 @@
+//! The maintainers' answers as training data: the operations of closed alarms, labelled
+//! with their finding, and healthy operations of the same doors
+//! (`GET /api/v1/export/labelled`, `doorwatch export`). Training needs the raw samples:
+//! an operation stored without them (the service runs without `--keep-samples`) is
+//! counted in [`Labelled::without_samples`] and left out, never silently.
+
+use super::Store;
+use super::codec::decode_strokes;
+use super::error::{StoreError, sql};
+use doorwatch::door::alarm::Finding;
+use doorwatch::{Operation, Strokes};
+use rusqlite::{Connection, OpenFlags, params};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// Which answers to export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LabelledQuery {
+    /// Only alarms closed at or after this time, ms since the epoch.
+    pub since_ms: Option<i64>,
+    /// Healthy operations of the door taken per exported alarm: its latest healthy
+    /// ones before the alarm opened.
+    pub healthy_per_alarm: usize,
+    /// At most this many operations in all.
+    pub limit: usize,
+}
+
+impl Default for LabelledQuery {
+    fn default() -> Self {
+        LabelledQuery {
+            since_ms: None,
+            healthy_per_alarm: 20,
+            limit: 100_000,
+        }
+    }
+}
+
+/// An exported training set.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Labelled {
+    /// The operations, labelled (ids `DOOR__OPERATION`, unique over the set).
+    pub operations: Vec<Operation>,
+    /// Closed alarms exported (`no_fault_found` ones are not).
+    pub alarms: usize,
+    /// Operations left out because they were stored without samples.
+    pub without_samples: usize,
+    /// Whether `limit` cut the set short.
+    pub truncated: bool,
+}
+
+struct Row {
+    seq: i64,
+    door_id: String,
+    operation_id: String,
+    profile_s: f64,
+    started_ms: Option<i64>,
+    ambient_c: Option<f64>,
+    samples: Option<(i64, i64, Vec<u8>)>,
+}
+
+const ROW: &str = "SELECT o.seq, o.door_id, o.operation_id, o.profile_s, o.started_ms, o.ambient_c,
+    s.open_n, s.close_n, s.data FROM operations o LEFT JOIN samples s ON s.seq = o.seq";
+
+fn row(r: &rusqlite::Row<'_>) -> rusqlite::Result<Row> {
+    let samples = match (
+        r.get::<_, Option<i64>>(6)?,
+        r.get::<_, Option<i64>>(7)?,
+        r.get::<_, Option<Vec<u8>>>(8)?,
+    ) {
+        (Some(o), Some(c), Some(d)) => Some((o, c, d)),
+        _ => None,
+    };
+    Ok(Row {
+        seq: r.get(0)?,
+        door_id: r.get(1)?,
+        operation_id: r.get(2)?,
+        profile_s: r.get(3)?,
+        started_ms: r.get(4)?,
+        ambient_c: r.get(5)?,
+        samples,
+    })
+}
+
+/// Reads the labelled set from an open connection.
+pub fn labelled_from(
+    c: &Connection,
+    path: &Path,
+    q: &LabelledQuery,
+) -> Result<Labelled, StoreError> {
+    let e = sql(path);
+    let mut alarms = c
+        .prepare(
+            "SELECT alarm_id, door_id, opened_seq, finding FROM alarms
+             WHERE state = 'closed' AND finding IS NOT NULL AND closed_ms >= ?1
+             ORDER BY alarm_id",
+        )
+        .map_err(&e)?;
+    let closed: Vec<(i64, String, i64, String)> = alarms
+        .query_map([q.since_ms.unwrap_or(i64::MIN)], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+        })
+        .map_err(&e)?
+        .collect::<rusqlite::Result<_>>()
+        .map_err(&e)?;
+    let mut faults = c
+        .prepare(&format!("{ROW} WHERE o.alarm_id = ?1 ORDER BY o.seq"))
+        .map_err(&e)?;
+    let mut healthy = c
+        .prepare(&format!(
+            "{ROW} WHERE o.door_id = ?1 AND o.verdict = 'healthy' AND o.seq < ?2
+             ORDER BY o.seq DESC LIMIT ?3"
+        ))
+        .map_err(&e)?;
+    let mut out = Labelled::default();
+    let mut seen = BTreeSet::new();
+    for (alarm_id, door_id, opened_seq, finding) in closed {
+        let finding = Finding::parse(&finding).map_err(|m| StoreError::Corrupt {
+            path: path.to_path_buf(),
+            what: format!("alarm {alarm_id}"),
+            message: m,
+        })?;
+        let Some(label) = finding.training_label() else {
+            continue;
+        };
+        out.alarms += 1;
+        let mut rows: Vec<(Row, String)> = faults
+            .query_map([alarm_id], row)
+            .map_err(&e)?
+            .map(|r| r.map(|r| (r, label.to_string())))
+            .collect::<rusqlite::Result<_>>()
+            .map_err(&e)?;
+        let n = i64::try_from(q.healthy_per_alarm).unwrap_or(i64::MAX);
+        let normal: Vec<(Row, String)> = healthy
+            .query_map(params![door_id, opened_seq, n], row)
+            .map_err(&e)?
+            .map(|r| r.map(|r| (r, doorwatch::diagnose::NORMAL.to_string())))
+            .collect::<rusqlite::Result<_>>()
+            .map_err(&e)?;
+        rows.extend(normal);
+        for (r, label) in rows {
+            if !seen.insert(r.seq) {
+                continue;
+            }
+            let Some((open_n, close_n, data)) = r.samples else {
+                out.without_samples += 1;
+                continue;
+            };
+            if out.operations.len() >= q.limit {
+                out.truncated = true;
+                return Ok(out);
+            }
+            let strokes: Strokes = decode_strokes(
+                usize::try_from(open_n).unwrap_or(0),
+                usize::try_from(close_n).unwrap_or(0),
+                &data,
+            )
+            .map_err(|m| StoreError::Corrupt {
+                path: path.to_path_buf(),
+                what: format!("samples of {}/{}", r.door_id, r.operation_id),
+                message: m,
+            })?;
+            out.operations.push(Operation {
+                operation_id: format!("{}__{}", r.door_id, r.operation_id),
+                door_id: r.door_id,
+                profile_s: r.profile_s,
+                label: Some(label),
+                started_at: r
+                    .started_ms
+                    .and_then(|ms| jiff::Timestamp::from_millisecond(ms).ok()),
+                ambient_c: r.ambient_c,
+                strokes,
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Reads the labelled set from a database file (read-only; the service may be
+/// running).
+pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> {
+    let e = sql(path);
+    if !path.is_file() {
+        return Err(StoreError::NotFound {
+            what: format!("database {}", path.display()),
+        });
+    }
+    let c = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(&e)?;
+    c.busy_timeout(super::schema::BUSY_TIMEOUT).map_err(&e)?;
+    let version: Option<i64> = c
+        .query_row("SELECT max(version) FROM schema_version", [], |r| r.get(0))
+        .map_err(&e)?;
+    if version.unwrap_or(0) < 2 {
+        return Ok(Labelled::default());
+    }
+    labelled_from(&c, path, q)
+}
+
+impl Store {
+    /// The labelled set (see [`labelled_from`]).
+    pub fn labelled(&self, q: &LabelledQuery) -> Result<Labelled, StoreError> {
+        let path = self.path.clone();
+        let mut out = None;
+        self.read(|c| {
+            out = Some(labelled_from(c, &path, q));
+            Ok(())
+        })?;
+        out.unwrap_or_else(|| Ok(Labelled::default()))
+    }
+}
+
+/// Every door's first `n` stored operations with parameters, in start order (receive
+/// order when unknown), as the rows of a fleet calibration: log ratios of the stored
+/// parameters to `model`'s reference at their setting, with their ambient temperature
+/// (`doorwatch calibrate --db`). Needs no samples: the stored parameters suffice.
+pub fn door_series(
+    path: &Path,
+    model: &doorwatch::diagnose::DoorModel,
+    n: usize,
+) -> Result<Vec<doorwatch::diagnose::DoorSeries>, StoreError> {
+    let e = sql(path);
+    if !path.is_file() {
+        return Err(StoreError::NotFound {
+            what: format!("database {}", path.display()),
+        });
+    }
+    let c = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(&e)?;
+    c.busy_timeout(super::schema::BUSY_TIMEOUT).map_err(&e)?;
+    let version: Option<i64> = c
+        .query_row("SELECT max(version) FROM schema_version", [], |r| r.get(0))
+        .map_err(&e)?;
+    let order = if version.unwrap_or(0) >= 2 {
+        "coalesce(started_ms, received_ms), seq"
+    } else {
+        "seq"
+    };
+    let ambient = if version.unwrap_or(0) >= 2 {
+        "ambient_c"
+    } else {
+        "NULL"
+    };
+    let doors: Vec<String> = c
+        .prepare("SELECT door_id FROM doors ORDER BY door_id")
+        .map_err(&e)?
+        .query_map([], |r| r.get(0))
+        .map_err(&e)?
+        .collect::<rusqlite::Result<_>>()
+        .map_err(&e)?;
+    let mut st = c
+        .prepare(&format!(
+            "SELECT profile_s, {ambient}, j_c, alpha_c, beta_c, j_o, alpha_o, beta_o
+             FROM operations WHERE door_id = ?1 AND j_c IS NOT NULL
+             ORDER BY {order} LIMIT ?2"
+        ))
+        .map_err(&e)?;
+    let mut out = Vec::with_capacity(doors.len());
+    for door_id in doors {
+        let rows: Vec<(f64, Option<f64>, [f64; 6])> = st
+            .query_map(
+                params![door_id, i64::try_from(n).unwrap_or(i64::MAX)],
+                |r| {
+                    Ok((
+                        r.get(0)?,
+                        r.get(1)?,
+                        [
+                            r.get(2)?,
+                            r.get(3)?,
+                            r.get(4)?,
+                            r.get(5)?,
+                            r.get(6)?,
+                            r.get(7)?,
+                        ],
+                    ))
+                },
+            )
+            .map_err(&e)?
+            .collect::<rusqlite::Result<_>>()
+            .map_err(&e)?;
+        let rows = rows
+            .into_iter()
+            .filter_map(|(profile, t, x)| {
+                let r = model.reference_params(profile);
+                let z: [f64; 6] = std::array::from_fn(|k| (x[k] / r[k]).ln());
+                z.iter().all(|v| v.is_finite()).then_some((t, z))
+            })
+            .collect();
+        out.push(doorwatch::diagnose::DoorSeries { door_id, rows });
+    }
+    Ok(out)
+}
