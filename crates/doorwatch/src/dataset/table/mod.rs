@@ -32,6 +32,7 @@ pub(crate) mod lines;
 use super::DatasetError;
 use super::text::{BOM, parse_err};
 use lines::{header_names, shown_cell};
+use rayon::prelude::*;
 use std::path::Path;
 
 /// What the reader does with a column.
@@ -146,6 +147,17 @@ impl<'a> TableFile<'a> {
         text: &[usize],
         progress: &mut dyn FnMut(u64),
     ) -> Result<Table, DatasetError> {
+        self.read_chunked(numeric, text, progress, CHUNK)
+    }
+
+    /// [`read`](Self::read) in chunks of about `chunk` bytes (see [`Self::read_in_chunks`]).
+    fn read_chunked(
+        &self,
+        numeric: &[usize],
+        text: &[usize],
+        progress: &mut dyn FnMut(u64),
+        chunk: usize,
+    ) -> Result<Table, DatasetError> {
         let width = self.header.len();
         let mut roles = vec![Role::Skip; width];
         let wanted = numeric
@@ -167,28 +179,136 @@ impl<'a> TableFile<'a> {
                 }
             }
         }
-        let mut r = Rows {
-            file: self,
-            roles: &roles,
-            values: vec![0.0; numeric.len()],
-            texts: vec![(0, 0); text.len()],
-            out: Table {
-                header: self.header.clone(),
-                ..Table::default()
-            },
+        self.read_in_chunks(&roles, numeric.len(), text.len(), progress, chunk)
+    }
+
+    /// The body cut into chunks of about `chunk` bytes (each
+    /// ended at a `\n`), read in parallel on the current rayon pool in waves of a few
+    /// chunks per thread (progress after each wave) and joined in file order. The result
+    /// is that of one sequential pass: every chunk reads its rows as the whole file would
+    /// (the fast path may look past the chunk's end, never across a row), line numbers are
+    /// counted per chunk and shifted when joined, and the first error in file order wins —
+    /// a blank line is an error when a non-blank line follows it in any later chunk.
+    fn read_in_chunks(
+        &self,
+        roles: &[Role],
+        numbers: usize,
+        texts: usize,
+        progress: &mut dyn FnMut(u64),
+        chunk: usize,
+    ) -> Result<Table, DatasetError> {
+        let start = self.body_start;
+        let n = self.text.len();
+        let threads = rayon::current_num_threads().max(1);
+        // Chunks: about `chunk` bytes, or fewer so that every thread gets some.
+        let size = chunk.min((n - start) / threads + 1).max(1);
+        let mut bounds = vec![start];
+        let mut at = start;
+        while at < n {
+            let target = at.saturating_add(size).min(n);
+            at = match memchr::memchr(b'\n', &self.text.as_bytes()[target.saturating_sub(1)..]) {
+                Some(p) => (target + p).min(n),
+                None => n,
+            };
+            bounds.push(at);
+        }
+        let ranges: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+        let mut out = Table {
+            header: self.header.clone(),
+            ..Table::default()
         };
-        r.run(progress)?;
-        if r.out.lines.is_empty() {
+        // Lines before the current chunk (the header is line 1).
+        let mut base = 1usize;
+        // A blank line (absolute) that only blank lines have followed so far.
+        let mut blank: Option<usize> = None;
+        for wave in ranges.chunks(WAVE * threads) {
+            let parts: Vec<Result<Part, DatasetError>> = wave
+                .par_iter()
+                .map(|&(s, e)| {
+                    let mut r = Rows {
+                        file: self,
+                        roles,
+                        values: vec![0.0; numbers],
+                        texts: vec![(0, 0); texts],
+                        out: Part::default(),
+                    };
+                    r.run(s, e).map(|()| r.out)
+                })
+                .collect();
+            let more = |f: fn(&Part) -> usize| parts.iter().flatten().map(f).sum::<usize>();
+            out.lines.reserve(more(|p| p.lines.len()));
+            out.values.reserve(more(|p| p.values.len()));
+            out.texts.reserve(more(|p| p.texts.len()));
+            for part in parts {
+                if let Some(b) = blank
+                    && part.as_ref().map_or(true, |p| !p.lines.is_empty())
+                {
+                    return Err(self.blank_line(roles.len(), b));
+                }
+                let mut part = part.map_err(|e| shifted(e, base))?;
+                if blank.is_none() {
+                    blank = part.blank.map(|b| b + base);
+                }
+                for l in &mut part.lines {
+                    *l += base;
+                }
+                out.lines.extend_from_slice(&part.lines);
+                out.values.extend_from_slice(&part.values);
+                out.texts.extend(part.texts);
+                base += part.count;
+            }
+            progress((wave.last().map_or(n, |w| w.1) - start) as u64);
+        }
+        progress((n - start) as u64);
+        if out.lines.is_empty() {
             return Err(DatasetError::Invalid {
                 context: self.path.display().to_string(),
                 message: "no data rows after the header".into(),
             });
         }
-        Ok(r.out)
+        Ok(out)
+    }
+
+    /// The error of a blank line `line` followed by a non-blank one.
+    fn blank_line(&self, width: usize, line: usize) -> DatasetError {
+        parse_err(
+            self.path,
+            line,
+            1,
+            format!("empty line; expected {width} comma-separated fields"),
+        )
     }
 }
 
-/// The state of one read: the row being read and the table so far.
+/// Bytes per chunk of a parallel read (a few milliseconds of work each).
+const CHUNK: usize = 4 << 20;
+
+/// Chunks per thread in one wave of a parallel read.
+const WAVE: usize = 4;
+
+/// `e` with its line counted from the line after `base` instead of from the chunk's
+/// start.
+fn shifted(mut e: DatasetError, base: usize) -> DatasetError {
+    if let DatasetError::Parse { line, .. } = &mut e {
+        *line += base;
+    }
+    e
+}
+
+/// The rows of one chunk, with line numbers counted from its start (its first line is
+/// line 1).
+#[derive(Default)]
+struct Part {
+    lines: Vec<usize>,
+    values: Vec<f64>,
+    texts: Vec<String>,
+    /// Lines in the chunk.
+    count: usize,
+    /// The first blank line that only blank lines follow, to the chunk's end.
+    blank: Option<usize>,
+}
+
+/// The state of one read: the row being read and the chunk's rows so far.
 struct Rows<'f, 'a> {
     file: &'f TableFile<'a>,
     roles: &'f [Role],
@@ -196,33 +316,29 @@ struct Rows<'f, 'a> {
     values: Vec<f64>,
     /// The text cells of the current row, as byte ranges of the file's text.
     texts: Vec<(usize, usize)>,
-    out: Table,
+    out: Part,
 }
 
 impl Rows<'_, '_> {
-    fn run(&mut self, progress: &mut dyn FnMut(u64)) -> Result<(), DatasetError> {
+    /// Reads the lines of `[start, end)` (`end` just after a `\n`, or the end of the text).
+    fn run(&mut self, start: usize, end: usize) -> Result<(), DatasetError> {
         let text = self.file.text;
         let bytes = text.as_bytes();
-        let start = self.file.body_start;
-        let n = bytes.len();
         // Room for the rows, guessed from the first line's length (at most 2× too much
         // for realistic tables; the vectors grow if the guess is short).
-        let first = memchr::memchr(b'\n', &bytes[start..]).map_or(n - start, |p| p + 1);
-        let guess = (n - start) / first.max(1) + 16;
+        let first = memchr::memchr(b'\n', &bytes[start..end]).map_or(end - start, |p| p + 1);
+        let guess = (end - start) / first.max(1) + 16;
         self.out.lines.reserve(guess);
         self.out
             .values
             .reserve(guess.saturating_mul(self.values.len()));
         let mut window = fast::Window::new();
         let mut pos = start;
-        let mut line = 1usize;
+        let mut line = 0usize;
         // A blank line is an error unless only blank lines follow it (the final newline).
         let mut blank: Option<usize> = None;
-        while pos < n {
+        while pos < end {
             line += 1;
-            if line.is_multiple_of(65536) {
-                progress((pos - start) as u64);
-            }
             if blank.is_none()
                 && let Some(next) =
                     window.row(bytes, pos, self.roles, &mut self.values, &mut self.texts)
@@ -231,26 +347,21 @@ impl Rows<'_, '_> {
                 pos = next;
                 continue;
             }
-            let end = memchr::memchr(b'\n', &bytes[pos..]).map_or(n, |p| pos + p);
-            let raw = &text[pos..end];
+            let stop = memchr::memchr(b'\n', &bytes[pos..end]).map_or(end, |p| pos + p);
+            let raw = &text[pos..stop];
             let content = raw.strip_suffix('\r').unwrap_or(raw);
             if content.trim().is_empty() {
                 blank.get_or_insert(line);
             } else if let Some(b) = blank {
-                let width = self.roles.len();
-                return Err(parse_err(
-                    self.file.path,
-                    b,
-                    1,
-                    format!("empty line; expected {width} comma-separated fields"),
-                ));
+                return Err(self.file.blank_line(self.roles.len(), b));
             } else {
                 self.general_row(content, pos, line)?;
                 self.push(line);
             }
-            pos = end + 1;
+            pos = stop + 1;
         }
-        progress((n - start) as u64);
+        self.out.count = line;
+        self.out.blank = blank;
         Ok(())
     }
 

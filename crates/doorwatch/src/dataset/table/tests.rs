@@ -4,9 +4,14 @@ use super::*;
 use crate::dataset::decimal::tests::Mix;
 
 fn read(text: &str, numeric: &[usize], texts: &[usize]) -> Result<Table, String> {
+    read_in(text, numeric, texts, CHUNK)
+}
+
+/// [`read`] with the body cut into chunks of about `chunk` bytes.
+fn read_in(text: &str, numeric: &[usize], texts: &[usize], chunk: usize) -> Result<Table, String> {
     let path = Path::new("t.csv");
     let f = TableFile::parse(text.as_bytes(), path).map_err(|e| e.to_string())?;
-    f.read(numeric, texts, &mut |_| {})
+    f.read_chunked(numeric, texts, &mut |_| {}, chunk)
         .map_err(|e| e.to_string())
 }
 
@@ -181,6 +186,22 @@ fn random_tables_read_as_the_reference_reads_them() {
         if g.next().is_multiple_of(10) {
             text.push_str("\n\n");
         }
+        if g.next().is_multiple_of(12) {
+            // A blank line (or two) somewhere: an error unless only blank lines follow.
+            let at = text
+                .match_indices('\n')
+                .map(|(i, _)| i + 1)
+                .collect::<Vec<_>>();
+            let at = at[(g.next() % at.len() as u64) as usize];
+            text.insert_str(
+                at,
+                if g.next().is_multiple_of(2) {
+                    "\n"
+                } else {
+                    " \r\n\n"
+                },
+            );
+        }
         // Some columns numeric, some text, the rest skipped, in a random order.
         let mut cols: Vec<usize> = (0..width).collect();
         for i in (1..cols.len()).rev() {
@@ -191,6 +212,15 @@ fn random_tables_read_as_the_reference_reads_them() {
         let (numeric, texts) = (&cols[..n_num], &cols[n_num..n_num + n_text]);
         let got = read(&text, numeric, texts);
         let want = reference(&text, numeric, texts);
+        // Read in small chunks (a line or a few each), in parallel: the same table, or
+        // the same error.
+        let chunk = 1 + (g.next() % 200) as usize;
+        let chunked = read_in(&text, numeric, texts, chunk);
+        assert_eq!(
+            chunked.as_ref().map(|t| (bits(t), &t.lines, &t.texts)),
+            got.as_ref().map(|t| (bits(t), &t.lines, &t.texts)),
+            "chunks of {chunk}: {text:?}"
+        );
         match (&got, &want) {
             (Ok(a), Ok(b)) => {
                 assert_eq!(bits(a), bits(b), "{text:?}");
