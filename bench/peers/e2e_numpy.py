@@ -6,7 +6,9 @@ bench/pipeline/numpy_estimate.py (reused as is). Two readers a NumPy user would 
 for: `np.loadtxt` and `pandas.read_csv` (C parser, much faster).
 
 Prints one JSON line per reader: the median over --repeat runs of the on-CPU time of the
-thread (`time.thread_time`) and of the wall time for the whole folder, per operation.
+process (`time.process_time`, all threads: pandas 3 parses in a worker thread, which the
+calling thread's `time.thread_time`, used here before, left out) and of the wall time for
+the whole folder, per operation.
 
     OPENBLAS_NUM_THREADS=1 python e2e_numpy.py DATASET --kt 0.2024 [--repeat 3]
 """
@@ -48,13 +50,13 @@ def main():
         read(os.path.join(a.dataset, rows[0]["file"]))  # import / warm up
         walls, cpus, j = [], [], []
         for _ in range(a.repeat):
-            t0, c0 = time.perf_counter(), time.thread_time()
+            t0, c0 = time.perf_counter(), time.process_time()
             j = []
             for r in rows:
                 d = read(os.path.join(a.dataset, r["file"]))
                 j.append(estimate(d[:, 0], d[:, 1], d[:, 3], a.kt)[0])
             walls.append(time.perf_counter() - t0)
-            cpus.append(time.thread_time() - c0)
+            cpus.append(time.process_time() - c0)
         print(json.dumps(dict(reader=name, operations=ops, strokes=len(rows),
                               cpu_us_per_op=1e6 * float(np.median(cpus)) / ops,
                               wall_us_per_op=1e6 * float(np.median(walls)) / ops,

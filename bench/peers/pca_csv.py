@@ -6,12 +6,14 @@ l = 2, limits at 0.99: Jackson–Mudholkar δ², F-distribution τ²), score the
 (pandas.to_csv): the work of `doorwatch pca fit` + `doorwatch pca score --format csv
 --faults-only` (which also writes every contribution of those rows).
 
-Prints one JSON line: the median over --repeat runs of wall and on-CPU time of read +
-score + write (fit excluded, as doorwatch's fit is a separate command), of the read
-alone, and the fault count. The on-CPU time is the process's (`time.process_time`, all
-threads): pandas 3 parses the CSV in a worker thread (one at a time: wall ≈ CPU), so the
-calling thread's time (`time.thread_time`, used here before) left out almost all of the
-read — about 0.01 s of its ~0.5 s.
+Prints one JSON line: the best and the median over --repeat runs of the wall time of
+read + score + write (`time.perf_counter`; fit excluded, as doorwatch's fit is a separate
+command), the median on-CPU time of the process (`time.process_time`, all threads) and
+of the read alone, and the fault count. Compare wall time with wall time: pandas 3
+parses the CSV in a worker thread and doorwatch on all cores, so neither the calling
+thread's time (`time.thread_time`, which left out almost all of the read) nor the
+process's CPU time (which counts every thread's work, not how long the job took) says
+how long a user waits.
 
     OPENBLAS_NUM_THREADS=1 python pca_csv.py TRAIN.csv TEST.csv OUT.csv [--repeat 5]
 """
@@ -68,7 +70,8 @@ def main():
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
         faults = int(fault.sum())
-    print(json.dumps(dict(rows=int(T.shape[0]), wall_s=float(np.median(walls)),
+    print(json.dumps(dict(rows=int(T.shape[0]), wall_best_s=float(np.min(walls)),
+                          wall_s=float(np.median(walls)),
                           cpu_s=float(np.median(cpus)), read_cpu_s=float(np.median(reads)),
                           faults=faults)))
 

@@ -4,9 +4,10 @@ use super::common::{Format, progress};
 use anyhow::{Context, bail};
 use doorwatch::dataset::{Table, TableFile};
 use doorwatch::detect::{
-    AlarmRule, Components, PcaConfig, PcaModel, Persistence, PersistenceFilter, SpeLimit, T2Limit,
-    ZeroVariance,
+    AlarmRule, Components, Contributions, PcaConfig, PcaModel, Persistence, PersistenceFilter,
+    Scratch, SpeLimit, T2Limit, ZeroVariance,
 };
+use rayon::prelude::*;
 use serde::Serialize;
 use serde::ser::SerializeMap;
 use std::collections::HashMap;
@@ -427,6 +428,133 @@ struct Header<'a> {
     n_train: usize,
 }
 
+/// Rows written per block of the parallel formatting.
+const ROWS_PER_BLOCK: usize = 512;
+
+/// What the formatting of one written row needs.
+struct RowText<'r, I, D> {
+    a: &'r ScoreArgs,
+    model: &'r PcaModel,
+    table: &'r Table,
+    id_of: &'r I,
+    door_of: &'r D,
+    /// Widths of the id and door columns of the `table` format.
+    widths: (usize, usize),
+}
+
+impl<'r, I, D> RowText<'r, I, D>
+where
+    I: Fn(usize) -> Option<&'r str>,
+    D: Fn(usize) -> Option<&'r str>,
+{
+    /// Appends row `r` (0-based) in the output format to `out`, with its contributions;
+    /// `first`: the first row written (no separator before it in `json`).
+    fn write(
+        &self,
+        out: &mut Vec<u8>,
+        r: usize,
+        alarm: bool,
+        first: bool,
+        scratch: &mut Scratch,
+        c: &mut Contributions,
+    ) -> anyhow::Result<()> {
+        let (model, table) = (self.model, self.table);
+        let names = model.variables();
+        let x = &table.values[r * model.input_variables().len()..][..model.input_variables().len()];
+        let s = model.score_with_contributions_into(x, scratch, c)?;
+        let top = names[c.top].as_str();
+        let (idw, doorw) = self.widths;
+        match self.a.format {
+            Format::Json | Format::Jsonl => {
+                let row = RowOut {
+                    row: r + 1,
+                    line: table.lines[r],
+                    id: (self.id_of)(r),
+                    door: (self.door_of)(r),
+                    spe: s.spe,
+                    t2: s.t2,
+                    phi: s.phi,
+                    spe_exceeded: s.spe_exceeded,
+                    t2_exceeded: s.t2_exceeded,
+                    phi_exceeded: s.phi_exceeded,
+                    fault: s.fault,
+                    alarm,
+                    top_contributor: top,
+                    basis: c.basis.as_str(),
+                    contributions: ContributionsOut {
+                        spe: Named(names, &c.spe),
+                        spe_rbc: Named(names, &c.spe_rbc),
+                        t2_rbc: Named(names, &c.t2_rbc),
+                        phi_rbc: Named(names, &c.phi_rbc),
+                    },
+                };
+                if self.a.format == Format::Json {
+                    write!(out, "{}\n  ", if first { "" } else { "," })?;
+                }
+                serde_json::to_writer(&mut *out, &row)?;
+                if self.a.format == Format::Jsonl {
+                    writeln!(out)?;
+                }
+            }
+            Format::Csv => {
+                write!(out, "{},{}", r + 1, table.lines[r])?;
+                if let Some(id) = (self.id_of)(r) {
+                    write!(out, ",{id}")?;
+                }
+                if let Some(d) = (self.door_of)(r) {
+                    write!(out, ",{d}")?;
+                }
+                write!(
+                    out,
+                    ",{},{},{},{},{},{},{},{},{},{}",
+                    s.spe,
+                    s.t2,
+                    s.phi,
+                    s.spe_exceeded,
+                    s.t2_exceeded,
+                    s.phi_exceeded,
+                    s.fault,
+                    alarm,
+                    top,
+                    c.basis.as_str()
+                )?;
+                for v in c
+                    .spe
+                    .iter()
+                    .chain(&c.spe_rbc)
+                    .chain(&c.t2_rbc)
+                    .chain(&c.phi_rbc)
+                {
+                    write!(out, ",{v}")?;
+                }
+                writeln!(out)?;
+            }
+            Format::Table => {
+                let mark =
+                    |v: f64, over: bool| format!("{}{}", sig(v), if over { "*" } else { " " });
+                let mut line = format!("{:>7}", r + 1);
+                if let Some(id) = (self.id_of)(r) {
+                    line += &format!("  {id:<idw$}");
+                }
+                if let Some(d) = (self.door_of)(r) {
+                    line += &format!("  {d:<doorw$}");
+                }
+                line += &format!(
+                    "  {:>13}  {:>13}  {:>13}  {:<5}  {:<5}  {top} ({})",
+                    mark(s.spe, s.spe_exceeded),
+                    mark(s.t2, s.t2_exceeded),
+                    mark(s.phi, s.phi_exceeded),
+                    if s.fault { "FAULT" } else { "ok" },
+                    if alarm { "ALARM" } else { "-" },
+                    c.basis.as_str()
+                );
+                writeln!(out, "{line}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
 fn score(a: ScoreArgs) -> anyhow::Result<()> {
     let model = PcaModel::load(&a.model)?;
     let vars = model.input_variables().to_vec();
@@ -588,10 +716,36 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
         }
     }
 
-    // One pass: score, persistence per door, emit.
+    // The statistics of every row (the batch kernel; the same bits as row by row). On
+    // an error, the rows before the failing one are scored and written, then the error
+    // is returned, as a row-by-row pass would.
     let pb = progress(n as u64, "scoring");
     let mut scratch = model.scratch();
-    let mut c = model.contributions_buffer();
+    let cannot = |r: usize| {
+        format!(
+            "{}:{}: cannot score the row",
+            a.test.display(),
+            table.lines[r]
+        )
+    };
+    let mut stats = Vec::new();
+    let mut failure = None;
+    if model
+        .score_batch_into(&table.values, &mut scratch, &mut stats)
+        .is_err()
+    {
+        stats.clear();
+        for (r, x) in table.values.chunks_exact(width).enumerate() {
+            match model.score_into(x, &mut scratch) {
+                Ok(s) => stats.push(s),
+                Err(e) => {
+                    failure = Some(anyhow::Error::new(e).context(cannot(r)));
+                    break;
+                }
+            }
+        }
+    }
+    // Persistence per door, in file order, and the rows to write.
     let mut filters: HashMap<&str, PersistenceFilter> = HashMap::new();
     // Without a door column all rows are one sequence.
     let mut whole = model.persistence_filter();
@@ -603,16 +757,8 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
         t2_exceeded: 0,
         phi_exceeded: 0,
     };
-    let mut emitted = 0usize;
-    for (r, x) in table.values.chunks_exact(width).enumerate() {
-        let cannot = || {
-            format!(
-                "{}:{}: cannot score the row",
-                a.test.display(),
-                table.lines[r]
-            )
-        };
-        let s = model.score_into(x, &mut scratch).with_context(cannot)?;
+    let mut written: Vec<(usize, bool)> = Vec::new();
+    for (r, s) in stats.iter().enumerate() {
         let alarm = match door_of(r) {
             Some(d) => filters
                 .entry(d)
@@ -628,104 +774,46 @@ fn score(a: ScoreArgs) -> anyhow::Result<()> {
         if r % 4096 == 0 {
             pb.set_position(r as u64);
         }
-        if a.faults_only && !s.fault && !alarm {
-            continue;
+        if !a.faults_only || s.fault || alarm {
+            written.push((r, alarm));
         }
-        // Contributions only for the rows written (the same statistics again).
-        let s = model
-            .score_with_contributions_into(x, &mut scratch, &mut c)
-            .with_context(cannot)?;
-        let top = names[c.top].as_str();
-        match a.format {
-            Format::Json | Format::Jsonl => {
-                let row = RowOut {
-                    row: r + 1,
-                    line: table.lines[r],
-                    id: id_of(r),
-                    door: door_of(r),
-                    spe: s.spe,
-                    t2: s.t2,
-                    phi: s.phi,
-                    spe_exceeded: s.spe_exceeded,
-                    t2_exceeded: s.t2_exceeded,
-                    phi_exceeded: s.phi_exceeded,
-                    fault: s.fault,
-                    alarm,
-                    top_contributor: top,
-                    basis: c.basis.as_str(),
-                    contributions: ContributionsOut {
-                        spe: Named(names, &c.spe),
-                        spe_rbc: Named(names, &c.spe_rbc),
-                        t2_rbc: Named(names, &c.t2_rbc),
-                        phi_rbc: Named(names, &c.phi_rbc),
-                    },
-                };
-                if a.format == Format::Json {
-                    write!(out, "{}\n  ", if emitted == 0 { "" } else { "," })?;
+    }
+    // The rows written, with their contributions (the same statistics again), formatted
+    // in parallel in blocks and written in order.
+    let rows = RowText {
+        a: &a,
+        model: &model,
+        table: &table,
+        id_of: &id_of,
+        door_of: &door_of,
+        widths: (idw, doorw),
+    };
+    let wave_len = ROWS_PER_BLOCK * 4 * rayon::current_num_threads().max(1);
+    for (w, wave) in written.chunks(wave_len).enumerate() {
+        let blocks: Vec<anyhow::Result<Vec<u8>>> = wave
+            .par_chunks(ROWS_PER_BLOCK)
+            .enumerate()
+            .map(|(b, block)| {
+                let mut buf = Vec::with_capacity(block.len() * 256);
+                let mut scratch = model.scratch();
+                let mut c = model.contributions_buffer();
+                for (j, &(r, alarm)) in block.iter().enumerate() {
+                    let first = w == 0 && b == 0 && j == 0;
+                    rows.write(&mut buf, r, alarm, first, &mut scratch, &mut c)
+                        .with_context(|| cannot(r))?;
                 }
-                serde_json::to_writer(&mut out, &row)?;
-                if a.format == Format::Jsonl {
-                    writeln!(out)?;
-                }
-            }
-            Format::Csv => {
-                write!(out, "{},{}", r + 1, table.lines[r])?;
-                if let Some(id) = id_of(r) {
-                    write!(out, ",{id}")?;
-                }
-                if let Some(d) = door_of(r) {
-                    write!(out, ",{d}")?;
-                }
-                write!(
-                    out,
-                    ",{},{},{},{},{},{},{},{},{},{}",
-                    s.spe,
-                    s.t2,
-                    s.phi,
-                    s.spe_exceeded,
-                    s.t2_exceeded,
-                    s.phi_exceeded,
-                    s.fault,
-                    alarm,
-                    top,
-                    c.basis.as_str()
-                )?;
-                for v in c
-                    .spe
-                    .iter()
-                    .chain(&c.spe_rbc)
-                    .chain(&c.t2_rbc)
-                    .chain(&c.phi_rbc)
-                {
-                    write!(out, ",{v}")?;
-                }
-                writeln!(out)?;
-            }
-            Format::Table => {
-                let mark =
-                    |v: f64, over: bool| format!("{}{}", sig(v), if over { "*" } else { " " });
-                let mut line = format!("{:>7}", r + 1);
-                if let Some(id) = id_of(r) {
-                    line += &format!("  {id:<idw$}");
-                }
-                if let Some(d) = door_of(r) {
-                    line += &format!("  {d:<doorw$}");
-                }
-                line += &format!(
-                    "  {:>13}  {:>13}  {:>13}  {:<5}  {:<5}  {top} ({})",
-                    mark(s.spe, s.spe_exceeded),
-                    mark(s.t2, s.t2_exceeded),
-                    mark(s.phi, s.phi_exceeded),
-                    if s.fault { "FAULT" } else { "ok" },
-                    if alarm { "ALARM" } else { "-" },
-                    c.basis.as_str()
-                );
-                writeln!(out, "{line}")?;
-            }
+                Ok(buf)
+            })
+            .collect();
+        for b in blocks {
+            out.write_all(&b?)?;
         }
-        emitted += 1;
     }
     pb.finish_and_clear();
+    if let Some(e) = failure {
+        out.flush()?;
+        return Err(e);
+    }
 
     match a.format {
         Format::Json => {
