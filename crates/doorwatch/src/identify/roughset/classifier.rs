@@ -119,3 +119,22 @@ impl RuleClassifier {
         Ok(self.predict_codes(&self.encode(object)?))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::levels as table;
+    use super::*;
+
+    #[test]
+    fn classifier_votes_and_unknown() {
+        let t = table(&[&[1, 1], &[1, 2], &[2, 1], &[2, 2]], &["x", "x", "y", "y"]);
+        let rules = t.reduct_rules(&[0]).unwrap();
+        assert_eq!(rules.len(), 2);
+        let c = RuleClassifier::new(&t, rules);
+        assert_eq!(c.predict(&["2", "9"]).unwrap().label, "y");
+        let u = c.predict(&["7", "1"]).unwrap();
+        assert_eq!(u.class, None);
+        assert_eq!(u.label, "unknown");
+        assert!(c.predict(&["1"]).is_err());
+    }
+}
