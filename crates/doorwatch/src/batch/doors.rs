@@ -4,7 +4,7 @@
 use super::{UnitReader, Units};
 use crate::Operation;
 use crate::dataset::{
-    Cursor, DatasetError, Part, ReadOptions, Skipped, Source, Work, WorkKind, WorkScratch,
+    Cursor, DatasetError, LeafRef, Part, ReadOptions, Skipped, Source, Work, WorkKind, WorkScratch,
     read_work,
 };
 use std::collections::HashMap;
@@ -66,7 +66,7 @@ impl<'a> DoorUnits<'a> {
         Ok(Self {
             part: Part {
                 name: None,
-                source: src,
+                source: LeafRef::Folder(d),
             },
             opts: *opts,
             units: units.into_iter(),

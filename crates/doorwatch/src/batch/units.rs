@@ -2,6 +2,8 @@
 
 use super::{UnitReader, Units};
 use crate::Operation;
+#[cfg(feature = "parquet")]
+use crate::dataset::LeafRef;
 use crate::dataset::{
     Cursor, DatasetError, Part, ReadOptions, Skipped, Source, Work, WorkKind, WorkReader,
     WorkScratch, read_work,
@@ -71,7 +73,7 @@ impl<'a> Units for SourceUnits<'a> {
             self.reader.parts().get(unit.part).map(|p| p.source),
         ) {
             #[cfg(feature = "parquet")]
-            (WorkKind::RowGroup(g), Some(Source::Parquet(q))) => (q.group_rows(*g) / 2).max(1),
+            (WorkKind::RowGroup(g), Some(LeafRef::Parquet(q))) => (q.group_rows(*g) / 2).max(1),
             (WorkKind::Line(..), _) => 2,
             _ => 1,
         }

@@ -1,5 +1,6 @@
-//! Fleet archives: a folder of datasets read as one [`Source`] (the work stream over
-//! them is in `work.rs`).
+//! Fleet archives: a folder of datasets read as one [`Source`](super::Source) (the work
+//! stream over them is in `work.rs`). Its members are single datasets ([`Leaf`]), never
+//! archives.
 //!
 //! # An archive
 //!
@@ -16,7 +17,9 @@
 //! ignored and listed; symbolic links are followed to a depth of 16.
 
 use super::folder::{Dataset, ReadOptions};
-use super::source::{SizeHint, Source, SourceKind, is_jsonl_path, is_parquet_path, open_parquet};
+use super::leaf::{
+    Leaf, LeafRef, SizeHint, SourceKind, is_jsonl_path, is_parquet_path, open_parquet,
+};
 use super::tables::parse_info_toml;
 use super::{Answer, DatasetError, DatasetInfo, Truth, io_err};
 use std::collections::HashMap;
@@ -29,7 +32,7 @@ pub const MAX_ARCHIVE_DEPTH: usize = 16;
 #[derive(Debug)]
 pub struct Member {
     name: String,
-    source: Source,
+    source: Leaf,
     bytes: u64,
 }
 
@@ -40,9 +43,9 @@ impl Member {
         &self.name
     }
 
-    /// The member (a folder, JSON Lines or Parquet source; never an archive).
-    pub fn source(&self) -> &Source {
-        &self.source
+    /// The member (a folder, JSON Lines or Parquet dataset; never an archive).
+    pub fn source(&self) -> LeafRef<'_> {
+        self.source.view()
     }
 
     /// Its size in bytes (the unit of progress when some member is JSON Lines; 0
@@ -52,7 +55,7 @@ impl Member {
     }
 }
 
-/// A folder of datasets read as one [`Source`]: its dataset folders, JSON Lines files and
+/// A folder of datasets read as one [`Source`](super::Source): its dataset folders, JSON Lines files and
 /// (feature `parquet`) Parquet archives at any depth, in name order; files it does not read
 /// are listed in [`Archive::ignored`].
 #[derive(Debug)]
@@ -98,21 +101,20 @@ impl Archive {
         }
         if a.members
             .iter()
-            .any(|m| m.source.kind() == SourceKind::Jsonl)
+            .any(|m| m.source().kind() == SourceKind::Jsonl)
         {
             // Progress is then counted in bytes: a folder member counts its stroke files.
             for m in &mut a.members {
                 m.bytes = match &m.source {
-                    Source::Folder(d) => d
+                    Leaf::Folder(d) => d
                         .entries()
                         .iter()
                         .flat_map(|e| [&e.open, &e.close])
                         .map(|p| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0))
                         .sum(),
-                    Source::Jsonl { len, .. } => *len,
+                    Leaf::Jsonl { len, .. } => *len,
                     #[cfg(feature = "parquet")]
-                    Source::Parquet(p) => p.len_bytes(),
-                    Source::Archive(_) => 0,
+                    Leaf::Parquet(p) => p.len_bytes(),
                 };
             }
         }
@@ -157,7 +159,7 @@ impl Archive {
                     let ds = Dataset::open_with(&path, opts)?;
                     self.members.push(Member {
                         name: rel_name,
-                        source: Source::Folder(ds),
+                        source: Leaf::Folder(ds),
                         bytes: 0,
                     });
                 } else if depth < MAX_ARCHIVE_DEPTH {
@@ -168,7 +170,7 @@ impl Archive {
             } else if is_jsonl_path(&path) {
                 self.members.push(Member {
                     name: rel_name,
-                    source: Source::Jsonl {
+                    source: Leaf::Jsonl {
                         len: meta.len(),
                         path,
                     },
@@ -213,15 +215,9 @@ impl Archive {
             None => "no torque_constant".to_string(),
         };
         for m in &self.members {
-            let own = match &m.source {
-                Source::Folder(d) => d.has_info(),
-                #[cfg(feature = "parquet")]
-                Source::Parquet(p) => p.has_info(),
-                _ => false,
-            };
-            let info = match (&self.root_info, own) {
+            let info = match (&self.root_info, m.source().has_info()) {
                 (Some(root), false) => root.clone(),
-                _ => m.source.info()?,
+                _ => m.source().info()?,
             };
             match &first {
                 None => first = Some((info, &m.name)),
@@ -253,7 +249,7 @@ impl Archive {
         let mut all: Option<Vec<Truth>> = None;
         let mut owner: HashMap<String, &str> = HashMap::new();
         for m in &self.members {
-            if let Some(rows) = m.source.truth()? {
+            if let Some(rows) = m.source().truth()? {
                 for t in &rows {
                     self.claim(&mut owner, &t.operation_id, &m.name)?;
                 }
@@ -269,7 +265,7 @@ impl Archive {
         let mut all: Option<Vec<Answer>> = None;
         let mut owner: HashMap<String, &str> = HashMap::new();
         for m in &self.members {
-            if let Some(rows) = m.source.answers()? {
+            if let Some(rows) = m.source().answers()? {
                 for a in &rows {
                     self.claim(&mut owner, &a.operation_id, &m.name)?;
                 }
@@ -305,7 +301,7 @@ impl Archive {
     pub fn operations(&self) -> Option<u64> {
         self.members
             .iter()
-            .map(|m| match m.source.size_hint() {
+            .map(|m| match m.source().size_hint() {
                 SizeHint::Operations(n) => Some(n),
                 SizeHint::Bytes(_) => None,
             })

@@ -41,6 +41,7 @@ mod decimal;
 mod events;
 mod folder;
 mod jsonl;
+mod leaf;
 mod manifest;
 #[cfg(feature = "parquet")]
 mod parquet;
@@ -60,6 +61,7 @@ pub use events::{
 };
 pub use folder::{Dataset, FolderBatches, Loaded, OnError, ReadOptions, ReadScratch, Skipped};
 pub use jsonl::{JsonlBatches, JsonlReader, JsonlWriter, operation_to_json, parse_operation_json};
+pub use leaf::{Leaf, LeafRef, SizeHint, SourceKind, is_jsonl_path, is_parquet_path};
 pub use manifest::{
     MANIFEST_COLUMNS, MANIFEST_OPTIONAL_COLUMNS, OperationEntry, ParsedManifest, parse_manifest,
 };
@@ -68,7 +70,7 @@ pub use parquet::{
     PARQUET_COLUMNS, PARQUET_FORMAT, PARQUET_FORMAT_VERSION, PARQUET_INFO_KEY,
     PARQUET_OPTIONAL_COLUMNS, ParquetSource, ParquetWriteOptions, ParquetWriter, parquet_schema,
 };
-pub use source::{Batches, SizeHint, Source, SourceKind, is_jsonl_path, is_parquet_path};
+pub use source::{Batches, Source};
 pub use stroke_csv::{STROKE_COLUMNS, parse_stroke_csv, read_file_into, read_stroke_csv};
 pub use table::lines::{RecordError, split_lines, split_quoted};
 pub use table::{Table, TableFile};

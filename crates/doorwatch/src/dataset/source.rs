@@ -4,87 +4,14 @@
 use super::archive::Archive;
 use super::folder::{Dataset, FolderBatches, Loaded, ReadOptions};
 use super::jsonl::{JsonlBatches, JsonlReader};
+use super::leaf::{
+    Leaf, LeafRef, SizeHint, SourceKind, is_jsonl_path, is_parquet_path, open_parquet,
+};
 use super::work::WorkBatches;
 use super::{Answer, DatasetError, DatasetInfo, Truth};
 use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
-
-/// Which form a [`Source`] is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SourceKind {
-    /// A dataset folder (`manifest.csv` and stroke CSVs).
-    Folder,
-    /// A JSON Lines file.
-    Jsonl,
-    /// A folder of datasets ([`Archive`]).
-    Archive,
-    /// A Parquet fleet archive (cargo feature `parquet`).
-    Parquet,
-}
-
-impl SourceKind {
-    /// `"folder"`, `"jsonl"`, `"archive"` or `"parquet"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            SourceKind::Folder => "folder",
-            SourceKind::Jsonl => "jsonl",
-            SourceKind::Archive => "archive",
-            SourceKind::Parquet => "parquet",
-        }
-    }
-}
-
-/// How far through a source a reader is, for progress bars.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SizeHint {
-    /// The source holds this many operations (a folder: known from its manifest).
-    Operations(u64),
-    /// The source is this many bytes long (a JSON Lines file: the number of operations
-    /// is not known without reading it).
-    Bytes(u64),
-}
-
-impl SizeHint {
-    /// The total in the hint's unit (operations or bytes) — the unit of the batch
-    /// stream's `position()`, so a progress bar can use either.
-    pub fn total(self) -> u64 {
-        match self {
-            SizeHint::Operations(n) | SizeHint::Bytes(n) => n,
-        }
-    }
-}
-
-/// True when `path` names a JSON Lines file by its extension (`.jsonl` or `.ndjson`).
-pub fn is_jsonl_path(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("jsonl") || e.eq_ignore_ascii_case("ndjson"))
-}
-
-/// True when `path` names a Parquet file by its extension (`.parquet`).
-pub fn is_parquet_path(path: &Path) -> bool {
-    path.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("parquet"))
-}
-
-/// Opens a `.parquet` path as a [`Source`] (an error without the `parquet` feature).
-#[cfg(feature = "parquet")]
-pub(crate) fn open_parquet(path: &Path) -> Result<Source, DatasetError> {
-    super::ParquetSource::open(path).map(Source::Parquet)
-}
-
-/// Opens a `.parquet` path as a [`Source`] (an error without the `parquet` feature).
-#[cfg(not(feature = "parquet"))]
-pub(crate) fn open_parquet(path: &Path) -> Result<Source, DatasetError> {
-    Err(DatasetError::Invalid {
-        context: path.display().to_string(),
-        message: "this doorwatch was built without Parquet support: rebuild with \
-                  `cargo build --release --features parquet`"
-            .into(),
-    })
-}
 
 /// A dataset in either form.
 #[derive(Debug)]
@@ -121,7 +48,7 @@ impl Source {
             return Dataset::open_with(path, opts).map(Source::Folder);
         }
         if is_parquet_path(path) && path.is_file() {
-            return open_parquet(path);
+            return open_parquet(path).map(Source::from);
         }
         if path.file_name().is_some_and(|n| n == "manifest.csv") && path.is_file() {
             let dir = path
@@ -162,36 +89,27 @@ impl Source {
 
     /// The folder or file.
     pub fn path(&self) -> &Path {
-        match self {
-            Source::Folder(d) => d.dir(),
-            Source::Jsonl { path, .. } => path,
-            Source::Archive(a) => a.dir(),
-            #[cfg(feature = "parquet")]
-            Source::Parquet(p) => p.path(),
+        match self.leaf() {
+            Ok(l) => l.path(),
+            Err(a) => a.dir(),
         }
     }
 
     /// Which form.
     pub fn kind(&self) -> SourceKind {
-        match self {
-            Source::Folder(_) => SourceKind::Folder,
-            Source::Jsonl { .. } => SourceKind::Jsonl,
-            Source::Archive(_) => SourceKind::Archive,
-            #[cfg(feature = "parquet")]
-            Source::Parquet(_) => SourceKind::Parquet,
+        match self.leaf() {
+            Ok(l) => l.kind(),
+            Err(_) => SourceKind::Archive,
         }
     }
 
     /// The size of the source, in the unit of [`Batches::position`].
     pub fn size_hint(&self) -> SizeHint {
-        match self {
-            Source::Folder(d) => SizeHint::Operations(d.entries().len() as u64),
-            Source::Jsonl { len, .. } => SizeHint::Bytes(*len),
-            Source::Archive(a) => a
+        match self.leaf() {
+            Ok(l) => l.size_hint(),
+            Err(a) => a
                 .operations()
                 .map_or_else(|| SizeHint::Bytes(a.bytes()), SizeHint::Operations),
-            #[cfg(feature = "parquet")]
-            Source::Parquet(p) => SizeHint::Operations(p.operations()),
         }
     }
 
@@ -223,30 +141,36 @@ impl Source {
 
     /// `dataset.toml` of a folder; the default for JSON Lines (which has none).
     pub fn info(&self) -> Result<DatasetInfo, DatasetError> {
-        match self {
-            Source::Folder(d) => d.read_info(),
-            Source::Jsonl { .. } => Ok(DatasetInfo::default()),
-            Source::Archive(a) => a.info(),
-            #[cfg(feature = "parquet")]
-            Source::Parquet(p) => Ok(p.info().clone()),
+        match self.leaf() {
+            Ok(l) => l.info(),
+            Err(a) => a.info(),
         }
     }
 
     /// `truth.csv` of a folder, if any; always `None` for JSON Lines.
     pub fn truth(&self) -> Result<Option<Vec<Truth>>, DatasetError> {
-        match self {
-            Source::Folder(d) => d.read_truth(),
-            Source::Archive(a) => a.truth(),
-            _ => Ok(None),
+        match self.leaf() {
+            Ok(l) => l.truth(),
+            Err(a) => a.truth(),
         }
     }
 
     /// `answers.csv` of a folder, if any; always `None` for JSON Lines.
     pub fn answers(&self) -> Result<Option<Vec<Answer>>, DatasetError> {
+        match self.leaf() {
+            Ok(l) => l.answers(),
+            Err(a) => a.answers(),
+        }
+    }
+
+    /// The single dataset the source is, or the archive it is.
+    pub fn leaf(&self) -> Result<LeafRef<'_>, &Archive> {
         match self {
-            Source::Folder(d) => d.read_answers(),
-            Source::Archive(a) => a.answers(),
-            _ => Ok(None),
+            Source::Folder(d) => Ok(LeafRef::Folder(d)),
+            Source::Jsonl { path, len } => Ok(LeafRef::Jsonl { path, len: *len }),
+            #[cfg(feature = "parquet")]
+            Source::Parquet(p) => Ok(LeafRef::Parquet(p)),
+            Source::Archive(a) => Err(a),
         }
     }
 
@@ -263,6 +187,17 @@ impl Source {
         match self {
             Source::Archive(a) => Some(a),
             _ => None,
+        }
+    }
+}
+
+impl From<Leaf> for Source {
+    fn from(l: Leaf) -> Self {
+        match l {
+            Leaf::Folder(d) => Source::Folder(d),
+            Leaf::Jsonl { path, len } => Source::Jsonl { path, len },
+            #[cfg(feature = "parquet")]
+            Leaf::Parquet(p) => Source::Parquet(p),
         }
     }
 }

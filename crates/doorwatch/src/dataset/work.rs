@@ -10,7 +10,8 @@
 
 use super::archive::Member;
 use super::folder::{Loaded, OnError, ReadOptions, ReadScratch, Skipped, copy_error};
-use super::source::{SizeHint, Source};
+use super::leaf::{LeafRef, SizeHint};
+use super::source::Source;
 use super::{DatasetError, Operation, parse_operation_json};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -23,7 +24,7 @@ pub struct Part<'a> {
     /// The member name for an archive member (`None` for a plain source).
     pub name: Option<&'a str>,
     /// The dataset (never an archive).
-    pub source: &'a Source,
+    pub source: LeafRef<'a>,
 }
 
 /// A position in a source's work stream (see [`WorkReader`]); serialisable, so that a
@@ -77,8 +78,8 @@ impl Source {
     /// The datasets of the source in order: the members of an archive, or the source
     /// itself.
     pub fn parts(&self) -> Vec<Part<'_>> {
-        match self {
-            Source::Archive(a) => a
+        match self.leaf() {
+            Err(a) => a
                 .members()
                 .iter()
                 .map(|m| Part {
@@ -86,9 +87,9 @@ impl Source {
                     source: m.source(),
                 })
                 .collect(),
-            s => vec![Part {
+            Ok(l) => vec![Part {
                 name: None,
-                source: s,
+                source: l,
             }],
         }
     }
@@ -96,9 +97,9 @@ impl Source {
     /// Progress at cursor `c`, in the unit of [`Source::size_hint`].
     pub fn progress_at(&self, c: &Cursor) -> u64 {
         let by_bytes = matches!(self.size_hint(), SizeHint::Bytes(_));
-        let within = |s: &Source, bytes: u64, c: &Cursor| -> u64 {
+        let within = |s: LeafRef<'_>, bytes: u64, c: &Cursor| -> u64 {
             match s {
-                Source::Folder(d) => {
+                LeafRef::Folder(d) => {
                     let n = d.entries().len() as u64;
                     if !by_bytes {
                         c.pos
@@ -108,9 +109,9 @@ impl Source {
                         (bytes as u128 * c.pos as u128 / n as u128) as u64
                     }
                 }
-                Source::Jsonl { .. } => c.pos,
+                LeafRef::Jsonl { .. } => c.pos,
                 #[cfg(feature = "parquet")]
-                Source::Parquet(p) => {
+                LeafRef::Parquet(p) => {
                     let done = p.operations_before(c.pos as usize);
                     if by_bytes {
                         let n = p.operations().max(1);
@@ -119,11 +120,10 @@ impl Source {
                         done
                     }
                 }
-                Source::Archive(_) => 0,
             }
         };
-        match self {
-            Source::Archive(a) => {
+        match self.leaf() {
+            Err(a) => {
                 let unit = |m: &Member| {
                     if by_bytes {
                         m.bytes()
@@ -139,7 +139,7 @@ impl Source {
                         .get(c.part)
                         .map_or(0, |m| within(m.source(), m.bytes(), c))
             }
-            s => {
+            Ok(s) => {
                 if c.part > 0 {
                     match s.size_hint() {
                         SizeHint::Operations(n) | SizeHint::Bytes(n) => n,
@@ -184,11 +184,10 @@ impl<'a> WorkReader<'a> {
         }
         if let Some(p) = parts.get(start.part) {
             let limit = match p.source {
-                Source::Folder(d) => d.entries().len() as u64,
-                Source::Jsonl { len, .. } => *len,
+                LeafRef::Folder(d) => d.entries().len() as u64,
+                LeafRef::Jsonl { len, .. } => len,
                 #[cfg(feature = "parquet")]
-                Source::Parquet(q) => q.row_groups() as u64,
-                Source::Archive(_) => 0,
+                LeafRef::Parquet(q) => q.row_groups() as u64,
             };
             if start.pos > limit {
                 return Err(bad(format!(
@@ -241,7 +240,7 @@ impl<'a> WorkReader<'a> {
             let p = *self.parts.get(self.cur.part)?;
             let part = self.cur.part;
             match p.source {
-                Source::Folder(d) => {
+                LeafRef::Folder(d) => {
                     if !self.cur.opened {
                         self.cur.opened = true;
                         if self.cur.pos == 0 && !d.skipped().is_empty() {
@@ -265,7 +264,7 @@ impl<'a> WorkReader<'a> {
                     }));
                 }
                 #[cfg(feature = "parquet")]
-                Source::Parquet(q) => {
+                LeafRef::Parquet(q) => {
                     if self.cur.pos >= q.row_groups() as u64 {
                         self.next_part();
                         continue;
@@ -278,7 +277,7 @@ impl<'a> WorkReader<'a> {
                         end: self.cur,
                     }));
                 }
-                Source::Jsonl { path, .. } => {
+                LeafRef::Jsonl { path, .. } => {
                     if self.jsonl.is_none() {
                         let r = File::open(path)
                             .and_then(|mut f| f.seek(SeekFrom::Start(self.cur.pos)).map(|_| f));
@@ -324,10 +323,6 @@ impl<'a> WorkReader<'a> {
                             }));
                         }
                     }
-                }
-                Source::Archive(_) => {
-                    self.next_part();
-                    continue;
                 }
             }
         }
@@ -383,13 +378,13 @@ pub fn read_work(
         }
     };
     match (&work.kind, p.source) {
-        (WorkKind::Opening, Source::Folder(d)) => {
+        (WorkKind::Opening, LeafRef::Folder(d)) => {
             for s in d.skipped() {
                 bad(each, s.operation_id.clone(), copy_error(&s.error))?;
             }
             Ok(())
         }
-        (WorkKind::Entry(k), Source::Folder(d)) => {
+        (WorkKind::Entry(k), LeafRef::Folder(d)) => {
             let Some(e) = d.entries().get(*k) else {
                 return Err(DatasetError::Invalid {
                     context: d.dir().display().to_string(),
@@ -404,7 +399,7 @@ pub fn read_work(
                 Err(error) => bad(each, Some(e.operation_id.clone()), error),
             }
         }
-        (WorkKind::Line(line, bytes), Source::Jsonl { path, .. }) => {
+        (WorkKind::Line(line, bytes), LeafRef::Jsonl { path, .. }) => {
             let located = |e: DatasetError| match e {
                 DatasetError::Json {
                     column, message, ..
@@ -438,7 +433,7 @@ pub fn read_work(
             }
         }
         #[cfg(feature = "parquet")]
-        (WorkKind::RowGroup(g), Source::Parquet(q)) => {
+        (WorkKind::RowGroup(g), LeafRef::Parquet(q)) => {
             q.read_row_group(*g, opts, &mut scratch.op, each)
         }
         (k, s) => Err(DatasetError::Invalid {
