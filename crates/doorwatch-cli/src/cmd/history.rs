@@ -486,56 +486,45 @@ pub fn fleet_text(
 ) -> String {
     let pct = |x: f64| format!("{:.2} %", 100.0 * x);
     let sev = |x: Option<f64>| x.map_or("never".to_string(), |v| format!("{:.0} %", 100.0 * v));
+    // One row: its title and the same figure of each model.
+    let row =
+        |s: &mut String, title: &str, f: &dyn Fn(&doorwatch::door::FleetFigures) -> String| {
+            s.push_str(&format!(
+                "{title:<48}{:>14}   {:>12}\n",
+                f(per_door),
+                f(fixed)
+            ));
+        };
+    let ratio = |n: usize, of: usize, rate: Option<f64>| match rate {
+        Some(r) => format!("{n} / {of} ({})", pct(r)),
+        None => format!("{n} / {of}"),
+    };
     let mut s = String::from(
         "fleet figures                                   per-door model   static model\n",
     );
-    s.push_str(&format!(
-        "false alarms after commissioning                {:>14}   {:>12}\n",
-        format!(
-            "{} / {} ({})",
-            per_door.false_alarms,
-            per_door.healthy_monitored,
-            pct(per_door.false_alarm_rate())
-        ),
-        format!(
-            "{} / {} ({})",
-            fixed.false_alarms,
-            fixed.healthy_monitored,
-            pct(fixed.false_alarm_rate())
-        ),
-    ));
-    s.push_str(&format!(
-        "alarms while commissioning (healthy)            {:>14}   {:>12}\n",
-        format!(
-            "{} / {}",
-            per_door.commissioning_alarms, per_door.healthy_commissioning
-        ),
-        format!(
-            "{} / {}",
-            fixed.commissioning_alarms, fixed.healthy_commissioning
-        ),
-    ));
-    s.push_str(&format!(
-        "class accuracy, detected faults ≥ {:.0} % shift     {:>14}   {:>12}\n",
-        100.0 * per_door.class_min_severity,
-        format!(
-            "{} / {} ({})",
-            per_door.class_correct,
-            per_door.classified,
-            pct(per_door.class_accuracy())
-        ),
-        format!(
-            "{} / {} ({})",
-            fixed.class_correct,
-            fixed.classified,
-            pct(fixed.class_accuracy())
-        ),
-    ));
-    s.push_str(&format!(
-        "worst severity at a door's first 3 in a row     {:>14}   {:>12}\n",
-        sev(per_door.worst_first_three()),
-        sev(fixed.worst_first_three()),
-    ));
+    row(&mut s, "false alarms after commissioning", &|f| {
+        ratio(
+            f.false_alarms,
+            f.healthy_monitored,
+            Some(f.false_alarm_rate()),
+        )
+    });
+    row(&mut s, "alarms while commissioning (healthy)", &|f| {
+        ratio(f.commissioning_alarms, f.healthy_commissioning, None)
+    });
+    let title = format!(
+        // Five spaces after it as ever (49 characters with a two-digit severity).
+        "class accuracy, detected faults ≥ {:.0} % shift     ",
+        100.0 * per_door.class_min_severity
+    );
+    row(&mut s, &title, &|f| {
+        ratio(f.class_correct, f.classified, Some(f.class_accuracy()))
+    });
+    row(
+        &mut s,
+        "worst severity at a door's first 3 in a row",
+        &|f| sev(f.worst_first_three()),
+    );
     s.push_str("faulty doors (severity at first alarm / first 3 in a row, per-door | static):\n");
     for (a, b) in per_door.faulty_doors.iter().zip(&fixed.faulty_doors) {
         s.push_str(&format!(
