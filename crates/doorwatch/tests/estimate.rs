@@ -407,3 +407,21 @@ fn standard_errors_cover_the_noise_spread() {
         "spread {sd:.3e} vs mean SE {se:.3e}"
     );
 }
+
+/// A crafted sample period (4,097 samples 5.421010862427521e-22 s apart) makes the
+/// LIF window and the speed span overflow `usize`: a typed error, not a panic.
+#[test]
+fn an_absurd_sample_period_is_a_typed_error_not_an_overflow() {
+    let ts = 5.421010862427521e-22;
+    let mut s = Stroke::default();
+    for k in 0..4097 {
+        s.time_s.push(k as f64 * ts);
+        s.current_a.push(1.0 + (k % 7) as f64);
+        s.voltage_v.push(24.0);
+        s.angle_rad.push(k as f64 * 1e-3);
+    }
+    let est = Estimator::new(EstimateConfig::default()).unwrap();
+    let e = est.estimate(&s, &mut Scratch::new()).unwrap_err();
+    assert!(matches!(e, EstimateError::SpanTooLong { .. }), "{e:?}");
+    assert!(e.to_string().contains("sample period"), "{e}");
+}

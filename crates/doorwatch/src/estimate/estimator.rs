@@ -197,6 +197,10 @@ impl Estimator {
         check_columns(time, current, angle)?;
         let n = time.len();
         let ts = uniform_period(time, cfg.max_jitter)?;
+        if cfg.lif_window.is_none() {
+            span_fits("LIF window", cfg.lif_span_s, ts, n)?;
+        }
+        span_fits("speed span", cfg.speed_span_s, ts, n)?;
         let l = cfg.lif_window_for(ts);
         let lif = Lif::new(l, ts)?;
         let net = angle[n - 1] - angle[0];
@@ -226,7 +230,7 @@ impl Estimator {
             scratch.segments.clear();
             scratch.segments.push(time_segment(time, ts, a_s, b_s));
         }
-        let need = 2 * l + cfg.min_rows;
+        let need = l.saturating_mul(2).saturating_add(cfg.min_rows);
         let longest = scratch
             .segments
             .iter()
@@ -423,6 +427,23 @@ impl Estimator {
             diagnostics,
         })
     }
+}
+
+/// Checks that `span_s` covers at most as many sample periods `ts` as the stroke has
+/// samples `n`, before any sample count is derived from it (the counts then fit `usize`
+/// with room to double).
+fn span_fits(what: &'static str, span_s: f64, ts: f64, n: usize) -> Result<(), EstimateError> {
+    let periods = span_s / ts;
+    if periods.is_finite() && periods <= n as f64 {
+        return Ok(());
+    }
+    Err(EstimateError::SpanTooLong {
+        what,
+        span_s,
+        sample_period_s: ts,
+        periods,
+        samples: n,
+    })
 }
 
 /// Checks equal lengths and finite current and angle; names the first bad sample.

@@ -120,6 +120,25 @@ pub enum EstimateError {
     /// The sample times (too few samples, not uniform, not finite).
     #[error(transparent)]
     Sampling(#[from] LifError),
+    /// A span of the settings (the LIF window, the speed span) covers more sample periods
+    /// than the stroke has samples: the sample period is implausible (a crafted period
+    /// would also overflow the sample counts).
+    #[error(
+        "the {what} of {span_s} s is {periods:e} sample periods of {sample_period_s:e} s, \
+         more than the stroke's {samples} samples: implausible sample period"
+    )]
+    SpanTooLong {
+        /// Which span (`LIF window`, `speed span`).
+        what: &'static str,
+        /// The span, s.
+        span_s: f64,
+        /// The stroke's sample period, s.
+        sample_period_s: f64,
+        /// `span_s / sample_period_s`.
+        periods: f64,
+        /// Samples in the stroke.
+        samples: usize,
+    },
     /// The door does not move.
     #[error(
         "the door does not move (net motion {net_motion} rad, peak speed {peak_speed} rad/s): \

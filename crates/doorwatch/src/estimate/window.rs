@@ -23,8 +23,10 @@ pub(crate) fn motion_segments(
     out.clear();
     let n = theta.len();
     let m = ((span_s / ts / 2.0).round() as usize).max(1);
-    if n < 2 * m + 1 {
-        return 0.0;
+    // Checked: a crafted sample period makes `m` near `usize::MAX`.
+    match m.checked_mul(2).and_then(|w| w.checked_add(1)) {
+        Some(w) if w <= n => {}
+        _ => return 0.0,
     }
     // One lane-wise pass (vectorisable) for the peak speed and the travelled range.
     const W: usize = 4;
@@ -174,6 +176,16 @@ mod tests {
             "end at {}",
             th[b - 1]
         );
+    }
+
+    #[test]
+    fn a_half_span_that_would_overflow_is_no_motion_not_a_panic() {
+        // 0.01 s / 2^-70 s / 2 = 2^63.2...: `2m + 1` overflows `usize`.
+        let ts = 5.421010862427521e-22;
+        let th: Vec<f64> = (0..4097).map(|k| k as f64 * 1e-3).collect();
+        let mut out = vec![(1, 2)];
+        assert_eq!(motion_segments(&th, 1.0, ts, 0.1, 0.01, 0.0, &mut out), 0.0);
+        assert!(out.is_empty());
     }
 
     #[test]
