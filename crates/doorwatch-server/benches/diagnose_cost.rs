@@ -87,7 +87,16 @@ fn main() {
     let body = serde_json::to_vec(&ops[0]).unwrap_or_default();
     let t = Instant::now();
     for _ in 0..50 {
-        std::hint::black_box(doorwatch_server::payload::parse_operation(&body, 1 << 26).is_ok());
+        std::hint::black_box(
+            doorwatch_server::payload::parse_operation(
+                &body,
+                &doorwatch_server::payload::PayloadLimits {
+                    max_body_bytes: 1 << 26,
+                    ..Default::default()
+                },
+            )
+            .is_ok(),
+        );
     }
     let us = t.elapsed().as_secs_f64() * 1e6 / 50.0;
     println!(

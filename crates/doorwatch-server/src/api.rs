@@ -1,5 +1,6 @@
 //! The HTTP API under `/api/v1` (JSON), described by `openapi.json`.
 
+use crate::logsafe::log_safe;
 use crate::service::{IngestError, Service};
 use crate::store::{OpsQuery, Origin, StoreError};
 use crate::time::{format_rfc3339_ms, now_ms, parse_time_ms};
@@ -61,12 +62,13 @@ impl From<StoreError> for ApiError {
                 "unavailable",
                 e.to_string(),
             ),
+            // The details (which name the database file) go to the log only.
             other => {
-                tracing::error!(error = %other, "store error");
+                tracing::error!(error = %log_safe(&other.to_string()), "store error");
                 ApiError::new(
                     StatusCode::SERVICE_UNAVAILABLE,
                     "store_error",
-                    other.to_string(),
+                    "the database failed; nothing was stored (see the service log); retry later",
                 )
             }
         }
@@ -208,13 +210,40 @@ pub async fn post_operation(State(s): AppState, headers: HeaderMap, body: Body) 
         Ok(r) => r,
         Err(e) => {
             s.counters.rejected_http.fetch_add(1, Ordering::Relaxed);
-            tracing::info!(code = e.code, message = %e.message, "operation refused");
+            tracing::info!(
+                code = e.code,
+                message = %log_safe(&e.message),
+                "operation refused"
+            );
             e.into_response()
         }
     }
 }
 
+/// Refuses a POST whose `Content-Type` is not `application/json` (parameters such as
+/// `charset` allowed): 415. A web page can send `text/plain` across origins without a
+/// preflight; it cannot send `application/json`.
+pub(crate) fn require_json(headers: &HeaderMap) -> ApiResult<()> {
+    let ct = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    let media = ct.split(';').next().unwrap_or("").trim();
+    if media.eq_ignore_ascii_case("application/json") {
+        return Ok(());
+    }
+    Err(ApiError::new(
+        StatusCode::UNSUPPORTED_MEDIA_TYPE,
+        "unsupported_media_type",
+        format!(
+            "`Content-Type: {}`: expected `application/json`",
+            if ct.is_empty() { "(none)" } else { ct }
+        ),
+    ))
+}
+
 async fn post_inner(s: &Arc<Service>, headers: &HeaderMap, body: Body) -> ApiResult<Response> {
+    require_json(headers)?;
     let limit = s.config.max_body_bytes;
     let too_large = |size: String| {
         ApiError::new(

@@ -9,6 +9,7 @@
 pub mod api;
 pub mod dashboard;
 pub mod fake;
+pub mod logsafe;
 pub mod mqtt;
 pub mod payload;
 pub mod server;

@@ -10,6 +10,7 @@
 //! - Store failure (disk full, I/O error): not acknowledged; the broker redelivers it
 //!   after the next reconnection.
 
+use crate::logsafe::log_safe;
 use crate::service::{IngestError, MqttConfig, ServerError, Service};
 use crate::store::{Origin, StoreError};
 use rumqttc::v5::mqttbytes::QoS;
@@ -139,7 +140,7 @@ pub async fn run(
 }
 
 async fn handle(service: Arc<Service>, client: AsyncClient, p: Publish) {
-    let topic = String::from_utf8_lossy(&p.topic).into_owned();
+    let topic = log_safe(&String::from_utf8_lossy(&p.topic)).into_owned();
     match service.ingest(p.payload.clone(), Origin::Mqtt).await {
         Ok(ing) => {
             tracing::debug!(
@@ -156,7 +157,16 @@ async fn handle(service: Arc<Service>, client: AsyncClient, p: Publish) {
                 .counters
                 .rejected_mqtt
                 .fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(topic, error = %e, "MQTT payload refused (acknowledged, not stored)");
+            tracing::warn!(topic, error = %log_safe(&e.to_string()), "MQTT payload refused (acknowledged, not stored)");
+            ack(&service, &client, &p).await;
+        }
+        // A message the diagnoser fails on would fail again: never redelivered forever.
+        Err(e @ IngestError::Internal(_)) => {
+            service
+                .counters
+                .rejected_mqtt
+                .fetch_add(1, Ordering::Relaxed);
+            tracing::error!(topic, error = %log_safe(&e.to_string()), "MQTT operation failed diagnosis (acknowledged, not stored)");
             ack(&service, &client, &p).await;
         }
         Err(IngestError::Store(e @ StoreError::Conflict { .. })) => {
@@ -164,11 +174,11 @@ async fn handle(service: Arc<Service>, client: AsyncClient, p: Publish) {
                 .counters
                 .rejected_mqtt
                 .fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(topic, error = %e, "MQTT operation refused (acknowledged, not stored)");
+            tracing::warn!(topic, error = %log_safe(&e.to_string()), "MQTT operation refused (acknowledged, not stored)");
             ack(&service, &client, &p).await;
         }
         Err(e) => {
-            tracing::error!(topic, error = %e, "MQTT operation not stored; not acknowledged (the broker will redeliver it)");
+            tracing::error!(topic, error = %log_safe(&e.to_string()), "MQTT operation not stored; not acknowledged (the broker will redeliver it)");
         }
     }
 }

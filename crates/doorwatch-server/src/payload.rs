@@ -7,7 +7,7 @@
 //! (`strokes.open.current_a[17]`), the line and column, and what was expected.
 
 use doorwatch::Operation;
-use doorwatch::dataset::{DatasetError, parse_operation_json};
+use doorwatch::dataset::{DatasetError, Direction, parse_operation_json};
 
 /// Why a payload was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -64,16 +64,76 @@ impl PayloadError {
     }
 }
 
-/// Parses and validates one operation. `limit` is the largest accepted body, bytes.
+/// What the service accepts beyond the format's own rules ([`parse_operation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PayloadLimits {
+    /// Largest accepted body, bytes.
+    pub max_body_bytes: usize,
+    /// Most samples per stroke.
+    pub max_samples: usize,
+}
+
+impl Default for PayloadLimits {
+    fn default() -> Self {
+        PayloadLimits {
+            max_body_bytes: 16 << 20,
+            max_samples: MAX_SAMPLES_PER_STROKE,
+        }
+    }
+}
+
+/// Default most samples per stroke: the longest stroke the simulator makes (10 s of
+/// pre-roll, motion and standstill) at the finest sample period doorwatch supports
+/// (10 µs, `sensors.sample_period_s`): 1,000,000.
+pub const MAX_SAMPLES_PER_STROKE: usize = 1_000_000;
+
+/// The accepted range of a stroke's mean sample period, s: 1 µs – 1 s.
+pub const SAMPLE_PERIOD_RANGE_S: [f64; 2] = [1e-6, 1.0];
+
+/// Most bytes of an id (`door_id`, `operation_id`) or a label.
+pub const MAX_ID_BYTES: usize = 64;
+
+/// Checks an id or label against the safe alphabet: 1 to [`MAX_ID_BYTES`] bytes of ASCII
+/// letters, digits and `-_.:`, not `.` or `..` (ids appear in URLs, MQTT topics, logs and
+/// file names; no look-alike Unicode, no control characters, no `/`).
+pub fn check_id(name: &str, id: &str) -> Result<(), String> {
+    if id.is_empty() || id.len() > MAX_ID_BYTES {
+        return Err(format!(
+            "`{name}` has {} bytes; 1 to {MAX_ID_BYTES} are allowed",
+            id.len()
+        ));
+    }
+    if id == "." || id == ".." {
+        return Err(format!("`{name}` may not be `{id}`"));
+    }
+    if let Some(c) = id
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.' | ':')))
+    {
+        return Err(format!(
+            "`{name}` \"{}\" contains {:?} (U+{:04X}); ids and labels take ASCII letters, \
+             digits and `-_.:` only",
+            id.escape_default(),
+            c,
+            c as u32
+        ));
+    }
+    Ok(())
+}
+
+/// Parses and validates one operation.
 ///
 /// The document is read by [`doorwatch::dataset::parse_operation_json`], the same
 /// strict reader as the JSON Lines datasets (unknown fields refused at every level,
 /// numbers must be numbers, then [`Operation::validate`]: equal column lengths, at
 /// least [`Operation::MIN_SAMPLES`] samples per stroke, finite values, strictly
 /// increasing time, non-empty ids, positive `profile_s`). The service adds: a size
-/// limit, and ids of at most 200 bytes without `/` or control characters (they appear
-/// in URLs and MQTT topics).
-pub fn parse_operation(bytes: &[u8], limit: usize) -> Result<Operation, PayloadError> {
+/// limit; ids and the label in the safe alphabet of [`check_id`]; at most
+/// `limits.max_samples` samples per stroke; a mean sample period within
+/// [`SAMPLE_PERIOD_RANGE_S`] (a crafted period would otherwise reach the estimator's
+/// sample counts).
+pub fn parse_operation(bytes: &[u8], limits: &PayloadLimits) -> Result<Operation, PayloadError> {
+    let limit = limits.max_body_bytes;
     if bytes.len() > limit {
         return Err(PayloadError::TooLarge {
             size: bytes.len(),
@@ -104,22 +164,36 @@ pub fn parse_operation(bytes: &[u8], limit: usize) -> Result<Operation, PayloadE
             });
         }
     };
-    for (name, id) in [("door_id", &op.door_id), ("operation_id", &op.operation_id)] {
-        if id.len() > 200 {
-            return Err(PayloadError::Invalid {
-                message: format!("`{name}` has {} bytes, at most 200 allowed", id.len()),
-            });
+    check_operation(&op, limits).map_err(|message| PayloadError::Invalid { message })?;
+    Ok(op)
+}
+
+/// The service's own rules on a parsed operation (see [`parse_operation`]).
+fn check_operation(op: &Operation, limits: &PayloadLimits) -> Result<(), String> {
+    check_id("door_id", &op.door_id)?;
+    check_id("operation_id", &op.operation_id)?;
+    if let Some(label) = &op.label {
+        check_id("label", label)?;
+    }
+    for d in [Direction::Open, Direction::Close] {
+        let st = op.strokes.get(d);
+        let n = st.time_s.len();
+        if n > limits.max_samples {
+            return Err(format!(
+                "the {d} stroke has {n} samples, at most {} allowed (see --max-samples)",
+                limits.max_samples
+            ));
         }
-        if id.chars().any(|c| c.is_control() || c == '/') {
-            return Err(PayloadError::Invalid {
-                message: format!(
-                    "`{name}` `{}` contains `/` or a control character (ids appear in URLs and MQTT topics)",
-                    id.escape_debug()
-                ),
-            });
+        // n ≥ MIN_SAMPLES ≥ 2 and the time strictly increasing: validated by the reader.
+        let ts = (st.time_s[n - 1] - st.time_s[0]) / (n - 1) as f64;
+        let [lo, hi] = SAMPLE_PERIOD_RANGE_S;
+        if !(ts >= lo && ts <= hi) {
+            return Err(format!(
+                "the {d} stroke's mean sample period {ts:e} s is outside {lo:e} – {hi:e} s"
+            ));
         }
     }
-    Ok(op)
+    Ok(())
 }
 
 #[cfg(test)]
@@ -134,8 +208,15 @@ mod tests {
             "strokes": {"open": stroke, "close": stroke}})
     }
 
+    fn small(max_body_bytes: usize) -> PayloadLimits {
+        PayloadLimits {
+            max_body_bytes,
+            ..PayloadLimits::default()
+        }
+    }
+
     fn parse(v: &serde_json::Value) -> Result<Operation, PayloadError> {
-        parse_operation(v.to_string().as_bytes(), 1 << 24)
+        parse_operation(v.to_string().as_bytes(), &PayloadLimits::default())
     }
 
     #[test]
@@ -186,16 +267,16 @@ mod tests {
         let mut text = body(60).to_string();
         text.push_str(" {}");
         assert_eq!(
-            parse_operation(text.as_bytes(), 1 << 24)
+            parse_operation(text.as_bytes(), &PayloadLimits::default())
                 .unwrap_err()
                 .code(),
             "bad_json"
         );
         assert_eq!(
-            parse_operation(b"  \n", 100).unwrap_err(),
+            parse_operation(b"  \n", &small(100)).unwrap_err(),
             PayloadError::Empty
         );
-        let e = parse_operation(text.as_bytes(), 100).unwrap_err();
+        let e = parse_operation(text.as_bytes(), &small(100)).unwrap_err();
         assert!(matches!(e, PayloadError::TooLarge { limit: 100, .. }));
     }
 
@@ -204,5 +285,57 @@ mod tests {
         let mut v = body(60);
         v["door_id"] = "T01/D1".into();
         assert_eq!(parse(&v).unwrap_err().code(), "invalid");
+    }
+
+    #[test]
+    fn ids_and_labels_take_the_safe_alphabet_only() {
+        for good in ["T01-D1", "a.b:c_d", "x", &"a".repeat(64)] {
+            assert!(check_id("door_id", good).is_ok(), "{good}");
+        }
+        for bad in [
+            "",
+            ".",
+            "..",
+            "T01\nD1",
+            "T01 D1",
+            "T01\u{2010}D1", // a Unicode hyphen that looks like `-`
+            "\u{422}01-D1",  // a Cyrillic `Т`
+            "a/b",
+            &"a".repeat(65),
+        ] {
+            let e = check_id("door_id", bad).unwrap_err();
+            assert!(!e.contains('\n'), "{e}");
+            let mut v = body(60);
+            v["door_id"] = bad.into();
+            assert_eq!(parse(&v).unwrap_err().code(), "invalid", "{bad:?}");
+        }
+        let mut v = body(60);
+        v["label"] = "x".repeat(65).into();
+        let msg = parse(&v).unwrap_err().to_string();
+        assert!(msg.contains("`label` has 65 bytes"), "{msg}");
+    }
+
+    #[test]
+    fn the_sample_period_and_count_are_bounded() {
+        // The crafted period that overflowed the estimator: 4,097 samples 2^-70 s apart.
+        let ts = 5.421010862427521e-22;
+        let t: Vec<f64> = (0..4097).map(|k| k as f64 * ts).collect();
+        let stroke =
+            serde_json::json!({"time_s": t, "current_a": t, "voltage_v": t, "angle_rad": t});
+        let mut v = body(60);
+        v["strokes"]["open"] = stroke;
+        let msg = parse(&v).unwrap_err().to_string();
+        assert!(
+            msg.contains("period 5.421010862427521e-22 s is outside"),
+            "{msg}"
+        );
+        let limits = PayloadLimits {
+            max_samples: 59,
+            ..PayloadLimits::default()
+        };
+        let msg = parse_operation(body(60).to_string().as_bytes(), &limits)
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("60 samples, at most 59"), "{msg}");
     }
 }

@@ -1,7 +1,7 @@
 //! The service: configuration, shared state, the ingestion path shared by HTTP and
 //! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
-use crate::payload::{PayloadError, parse_operation};
+use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadError, PayloadLimits, parse_operation};
 use crate::store::{Origin, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
 use doorwatch::Operation;
@@ -182,6 +182,8 @@ pub struct ServiceConfig {
     pub keep_samples: bool,
     /// Largest accepted body (HTTP) or payload (MQTT), bytes.
     pub max_body_bytes: usize,
+    /// Most samples per stroke (default [`MAX_SAMPLES_PER_STROKE`]).
+    pub max_samples_per_stroke: usize,
     /// The most operations one group commit takes.
     pub max_batch: usize,
     /// MQTT ingestion, if any.
@@ -197,6 +199,7 @@ impl Default for ServiceConfig {
             listen: "127.0.0.1:8080".into(),
             keep_samples: false,
             max_body_bytes: 16 << 20,
+            max_samples_per_stroke: MAX_SAMPLES_PER_STROKE,
             max_batch: 256,
             mqtt: None,
             model: String::new(),
@@ -213,6 +216,14 @@ impl ServiceConfig {
         })
     }
 
+    /// The payload limits of [`parse_operation`].
+    pub fn payload_limits(&self) -> PayloadLimits {
+        PayloadLimits {
+            max_body_bytes: self.max_body_bytes,
+            max_samples: self.max_samples_per_stroke,
+        }
+    }
+
     /// Validates every setting.
     pub fn check(&self) -> Result<(), ServerError> {
         self.listen_addr()?;
@@ -220,6 +231,17 @@ impl ServiceConfig {
             return Err(ServerError::Config {
                 field: "max_body_bytes",
                 message: format!("{} is outside 1 KiB – 1 GiB", self.max_body_bytes),
+            });
+        }
+        if !(doorwatch::Operation::MIN_SAMPLES..=100_000_000).contains(&self.max_samples_per_stroke)
+        {
+            return Err(ServerError::Config {
+                field: "max_samples_per_stroke",
+                message: format!(
+                    "{} is outside {}–100000000",
+                    self.max_samples_per_stroke,
+                    doorwatch::Operation::MIN_SAMPLES
+                ),
             });
         }
         if !(1..=10_000).contains(&self.max_batch) {
@@ -328,11 +350,11 @@ impl Service {
         body: axum::body::Bytes,
         origin: Origin,
     ) -> Result<Ingested, IngestError> {
-        let limit = self.config.max_body_bytes;
+        let limits = self.config.payload_limits();
         let diagnoser = self.diagnoser.clone();
         let parsed =
             tokio::task::spawn_blocking(move || -> Result<(Operation, Diagnosis), PayloadError> {
-                let op = parse_operation(&body, limit)?;
+                let op = parse_operation(&body, &limits)?;
                 let d = diagnoser.diagnose(&op);
                 Ok((op, d))
             })
@@ -341,9 +363,14 @@ impl Service {
             Ok(Ok(x)) => x,
             Ok(Err(e)) => return Err(e.into()),
             Err(join) => {
-                return Err(IngestError::Internal(format!(
-                    "the diagnoser failed: {join}"
-                )));
+                // The panic text (which may name source files) goes to the log only.
+                tracing::error!(
+                    error = %crate::logsafe::log_safe(&join.to_string()),
+                    "the diagnoser failed"
+                );
+                return Err(IngestError::Internal(
+                    "the diagnoser failed on this operation (see the service log)".into(),
+                ));
             }
         };
         let rx = self.store.submit(Arc::new(op), diagnosis, origin);

@@ -52,7 +52,7 @@ diagnosis_props = {
 }
 
 stroke = obj({k: {"type": "array", "items": NUM} for k in ["time_s", "current_a", "voltage_v", "angle_rad"]},
-             description="One stroke's samples, all arrays of equal length (at least 50), time strictly increasing.")
+             description="One stroke's samples, all arrays of equal length (50 to `--max-samples`, default 1000000), time strictly increasing, mean sample period 1 µs – 1 s.")
 
 summary_props = {
     "seq": {**INT, "description": "insertion number, increasing over the database (a paging cursor)"},
@@ -79,10 +79,10 @@ schemas = {
         "description": "One door operation (the JSON form of the interchange format). Unknown fields are refused.",
         "required": ["operation_id", "door_id", "profile_s", "strokes"],
         "properties": {
-            "operation_id": {**STR, "description": "unique per door; at most 200 bytes, no `/`"},
-            "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); at most 200 bytes, no `/`"},
+            "operation_id": {**STR, "description": "unique per door; 1–64 bytes of ASCII letters, digits and `-_.:`, not `.` or `..`"},
+            "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); 1–64 bytes of ASCII letters, digits and `-_.:`, not `.` or `..`"},
             "profile_s": {**NUM, "description": "EDCU open/close time setting, s (> 0)"},
-            "label": nullable(STR),
+            "label": nullable({**STR, "description": "the known condition, if any; the alphabet and length of the ids"}),
             "strokes": ref("Strokes"),
         },
     },
@@ -127,7 +127,7 @@ schemas = {
         "status": INT,
         "code": {"type": "string", "enum": ["empty", "too_large", "bad_json", "invalid", "bad_body", "conflict",
                                              "not_found", "bad_query", "method_not_allowed", "unavailable",
-                                             "store_error", "internal"]},
+                                             "store_error", "internal", "unsupported_media_type"]},
         "message": {**STR, "description": "what is wrong, naming the JSON path / parameter"},
     }),
 }
@@ -138,7 +138,9 @@ def resp(desc, schema):
 ERR = ref("Error")
 def errors(*codes):
     text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
-            413: "body too large", 422: "well-formed but breaks a rule of the format", 503: "database unavailable"}
+            413: "body too large", 415: "`Content-Type` is not `application/json`",
+            422: "well-formed but breaks a rule of the format or of the service (ids, label, sample count, sample period)",
+            503: "database unavailable"}
     return {str(c): resp(text[c], ERR) for c in codes}
 
 def q(name, desc, schema):
@@ -158,7 +160,7 @@ paths = {
         "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Operation")}}},
         "responses": {"201": resp("stored (header Location: its detail URL)", ref("Ingested")),
                       "200": resp("already stored with the same content: the stored diagnosis, nothing written", ref("Ingested")),
-                      **errors(400, 409, 413, 422, 503)}}},
+                      **errors(400, 409, 413, 415, 422, 503)}}},
     "/operations/{door_id}/{operation_id}": {"get": {
         "operationId": "getOperation", "summary": "One stored operation in full (samples if kept)",
         "parameters": [p("door_id", "the door"), p("operation_id", "the operation"),

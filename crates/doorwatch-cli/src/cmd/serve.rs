@@ -71,6 +71,11 @@ pub struct Args {
     /// Largest accepted body or MQTT payload, bytes (suffixes k, M: 16M = 16 MiB).
     #[arg(long, value_name = "BYTES", default_value = "16M", value_parser = parse_bytes)]
     pub max_body: usize,
+    /// The most samples a stroke may have; a longer one is refused (422, or counted as
+    /// rejected on MQTT). The default is the longest stroke the simulator makes (10 s)
+    /// at the finest sample period doorwatch supports (10 µs).
+    #[arg(long, value_name = "N", default_value_t = doorwatch_server::payload::MAX_SAMPLES_PER_STROKE)]
+    pub max_samples: usize,
     /// The most operations one database transaction (group commit) takes.
     #[arg(long, value_name = "N", default_value_t = 256)]
     pub max_batch: usize,
@@ -140,6 +145,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         listen: args.listen.clone(),
         keep_samples: args.keep_samples,
         max_body_bytes: args.max_body,
+        max_samples_per_stroke: args.max_samples,
         max_batch: args.max_batch,
         mqtt: args.mqtt.as_ref().map(|url| MqttConfig {
             url: url.clone(),

@@ -4,7 +4,14 @@
 
 use crate::support::*;
 use doorwatch_server::fake::FakeDiagnoser;
-use doorwatch_server::payload::parse_operation;
+use doorwatch_server::payload::{PayloadLimits, parse_operation};
+
+fn limits() -> PayloadLimits {
+    PayloadLimits {
+        max_body_bytes: 1 << 20,
+        ..PayloadLimits::default()
+    }
+}
 use doorwatch_server::{IngestError, Origin, Service, ServiceConfig};
 use proptest::prelude::*;
 use std::sync::Arc;
@@ -87,13 +94,13 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic_the_parser(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {
         // Anything this short cannot hold two strokes of 50 samples.
-        prop_assert!(parse_operation(&bytes, 1 << 20).is_err());
+        prop_assert!(parse_operation(&bytes, &limits()).is_err());
     }
 
     #[test]
     fn mutated_bodies_never_panic_the_parser(muts in proptest::collection::vec(mutation(), 1..6)) {
         let b = apply(small_valid(), &muts);
-        if let Ok(op) = parse_operation(&b, 1 << 20) {
+        if let Ok(op) = parse_operation(&b, &limits()) {
             // Whatever passes is a valid operation.
             prop_assert!(op.validate().is_ok());
         }

@@ -6,6 +6,7 @@ mod support;
 
 mod api;
 mod browser;
+mod crafted;
 mod fuzz;
 mod mqtt;
 mod openapi;

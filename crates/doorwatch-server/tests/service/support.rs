@@ -191,6 +191,11 @@ pub fn post(url: &str, body: &[u8]) -> Answer {
     )
 }
 
+/// Sends a prepared request (any method, headers and body).
+pub fn send_request(req: ureq::http::Request<Vec<u8>>) -> Answer {
+    answer(agent().run(req))
+}
+
 pub fn send(method: &str, url: &str) -> Answer {
     let req = ureq::http::Request::builder()
         .method(method)
