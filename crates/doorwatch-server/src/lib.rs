@@ -11,6 +11,7 @@ pub mod api;
 pub mod dashboard;
 pub mod door_state_page;
 pub mod fake;
+pub mod logsafe;
 pub mod maintain;
 pub mod mqtt;
 pub mod payload;

@@ -52,7 +52,7 @@ diagnosis_props = {
 }
 
 stroke = obj({k: {"type": "array", "items": NUM} for k in ["time_s", "current_a", "voltage_v", "angle_rad"]},
-             description="One stroke's samples, all arrays of equal length (at least 50), time strictly increasing.")
+             description="One stroke's samples, all arrays of equal length (50 to `--max-samples`, default 1000000), time strictly increasing, mean sample period 1 µs – 1 s.")
 
 summary_props = {
     "seq": {**INT, "description": "insertion number, increasing over the database (a paging cursor)"},
@@ -102,10 +102,10 @@ schemas = {
         "description": "One door operation (the JSON form of the interchange format). Unknown fields are refused.",
         "required": ["operation_id", "door_id", "profile_s", "strokes"],
         "properties": {
-            "operation_id": {**STR, "description": "unique per door; at most 200 bytes, no `/`"},
-            "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); at most 200 bytes, no `/`"},
+            "operation_id": {**STR, "description": "unique per door; 1–64 bytes of ASCII letters, digits and `-_.:`, not `.` or `..`"},
+            "door_id": {**STR, "description": "e.g. `T01-D3` (train `T01`); 1–64 bytes of ASCII letters, digits and `-_.:`, not `.` or `..`"},
             "profile_s": {**NUM, "description": "EDCU open/close time setting, s (> 0)"},
-            "label": nullable(STR),
+            "label": nullable({**STR, "description": "the known condition, if any; the alphabet and length of the ids"}),
             "started_at": nullable({**STR, "format": "date-time",
                                     "description": "when the operation started, RFC 3339 with `Z` or an offset; orders a door's operations for its per-door state"}),
             "ambient_c": nullable({**NUM, "description": "ambient temperature, °C (temperature compensation)"}),
@@ -200,7 +200,8 @@ def resp(desc, schema):
 ERR = ref("Error")
 def errors(*codes):
     text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
-            413: "body too large", 415: "not application/json", 422: "well-formed but breaks a rule of the format",
+            413: "body too large", 415: "`Content-Type` is not `application/json`",
+            422: "well-formed but breaks a rule of the format or of the service (ids, label, sample count, sample period)",
             503: "database unavailable"}
     return {str(c): resp(text[c], ERR) for c in codes}
 
@@ -221,7 +222,7 @@ paths = {
         "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Operation")}}},
         "responses": {"201": resp("stored (header Location: its detail URL)", ref("Ingested")),
                       "200": resp("already stored with the same content: the stored diagnosis, nothing written", ref("Ingested")),
-                      **errors(400, 409, 413, 422, 503)}}},
+                      **errors(400, 409, 413, 415, 422, 503)}}},
     "/operations/{door_id}/{operation_id}": {"get": {
         "operationId": "getOperation", "summary": "One stored operation in full (samples if kept)",
         "parameters": [p("door_id", "the door"), p("operation_id", "the operation"),
