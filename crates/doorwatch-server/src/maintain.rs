@@ -316,7 +316,7 @@ async fn act(
     let note = text("note", b.note)?;
     let by = text("by", b.by)?;
     match written(s.store.submit_alarm(alarm_id, action, note, by)).await? {
-        Reply::Alarm(a) => Ok(Json(a).into_response()),
+        Reply::Alarm(a) => Ok(Json(*a).into_response()),
         other => Err(ApiError::internal(format!("unexpected answer {other:?}"))),
     }
 }

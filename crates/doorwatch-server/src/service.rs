@@ -473,7 +473,7 @@ impl Service {
         };
         let rx = self.store.submit(Arc::new(op), judgement, origin);
         let written: Written = match rx.await {
-            Ok(Ok(Reply::Operation(w))) => w,
+            Ok(Ok(Reply::Operation(w))) => *w,
             Ok(Ok(other)) => {
                 return Err(IngestError::Internal(format!(
                     "the writer answered an operation with {other:?}"

@@ -186,7 +186,7 @@ pub(crate) fn act(
         book.set_active(&alarm.door_id, None);
     }
     match read(tx).map_err(e("read alarm"))? {
-        Some(a) => Ok(Ok(Reply::Alarm(a))),
+        Some(a) => Ok(Ok(Reply::Alarm(Box::new(a)))),
         None => Err(BatchError::Corrupt {
             path: path.to_path_buf(),
             what: format!("alarm {alarm_id}"),

@@ -175,9 +175,9 @@ pub fn labelled_from(
     Ok(out)
 }
 
-/// Reads the labelled set from a database file (read-only; the service may be
-/// running).
-pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> {
+/// Opens a database file read-only (the service may be running); with its schema
+/// version.
+fn open_read_only(path: &Path) -> Result<(Connection, i64), StoreError> {
     let e = sql(path);
     if !path.is_file() {
         return Err(StoreError::NotFound {
@@ -189,7 +189,14 @@ pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> 
     let version: Option<i64> = c
         .query_row("SELECT max(version) FROM schema_version", [], |r| r.get(0))
         .map_err(&e)?;
-    if version.unwrap_or(0) < 2 {
+    Ok((c, version.unwrap_or(0)))
+}
+
+/// Reads the labelled set from a database file (read-only; the service may be
+/// running).
+pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> {
+    let (c, version) = open_read_only(path)?;
+    if version < 2 {
         return Ok(Labelled::default());
     }
     labelled_from(&c, path, q)
@@ -218,26 +225,13 @@ pub fn door_series(
     n: usize,
 ) -> Result<Vec<doorwatch::diagnose::DoorSeries>, StoreError> {
     let e = sql(path);
-    if !path.is_file() {
-        return Err(StoreError::NotFound {
-            what: format!("database {}", path.display()),
-        });
-    }
-    let c = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(&e)?;
-    c.busy_timeout(super::schema::BUSY_TIMEOUT).map_err(&e)?;
-    let version: Option<i64> = c
-        .query_row("SELECT max(version) FROM schema_version", [], |r| r.get(0))
-        .map_err(&e)?;
-    let order = if version.unwrap_or(0) >= 2 {
+    let (c, version) = open_read_only(path)?;
+    let order = if version >= 2 {
         "coalesce(started_ms, received_ms), seq"
     } else {
         "seq"
     };
-    let ambient = if version.unwrap_or(0) >= 2 {
-        "ambient_c"
-    } else {
-        "NULL"
-    };
+    let ambient = if version >= 2 { "ambient_c" } else { "NULL" };
     let doors: Vec<String> = c
         .prepare("SELECT door_id FROM doors ORDER BY door_id")
         .map_err(&e)?

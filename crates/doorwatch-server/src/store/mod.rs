@@ -111,7 +111,7 @@ impl Store {
     pub fn submit(&self, op: Arc<Operation>, judgement: Judgement, origin: Origin) -> Answer {
         self.writer.submit(writer::Work::Operation {
             op,
-            judgement: Some(judgement),
+            judgement: Some(Box::new(judgement)),
             origin,
         })
     }

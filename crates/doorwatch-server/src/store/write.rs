@@ -89,7 +89,7 @@ fn write_all(
                     keep_samples,
                     fleet: fleet.as_ref(),
                 };
-                let r = w.write(op, judgement.take(), *origin, book)?;
+                let r = w.write(op, judgement.take().map(|j| *j), *origin, book)?;
                 if let Ok(Reply::Operation(wr)) = &r
                     && !wr.duplicate
                 {
@@ -179,7 +179,7 @@ impl Op<'_, '_> {
                 .map(|r| serde_json::from_str(&r))
                 .transpose()
                 .map_err(|err| corrupt(format!("door report: {err}")))?;
-            return Ok(Ok(Reply::Operation(Written {
+            return Ok(Ok(Reply::Operation(Box::new(Written {
                 seq,
                 received_ms,
                 duplicate: true,
@@ -187,7 +187,7 @@ impl Op<'_, '_> {
                 door,
                 alarm_id,
                 late,
-            })));
+            }))));
         }
         let (d, report, late) = match judgement {
             Some(Judgement::Done(d)) => (d, None, false),
@@ -324,7 +324,7 @@ impl Op<'_, '_> {
             at_ms,
         ])
         .map_err(e("update door"))?;
-        Ok(Ok(Reply::Operation(Written {
+        Ok(Ok(Reply::Operation(Box::new(Written {
             seq,
             received_ms: now,
             duplicate: false,
@@ -332,6 +332,6 @@ impl Op<'_, '_> {
             door: report,
             alarm_id,
             late,
-        })))
+        }))))
     }
 }

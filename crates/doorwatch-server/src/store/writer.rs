@@ -34,8 +34,8 @@ pub(crate) enum Work {
     /// Store an operation (and advance its door's state).
     Operation {
         op: Arc<Operation>,
-        /// Taken by the writer (`None` after).
-        judgement: Option<Judgement>,
+        /// Taken by the writer (`None` after); boxed, an estimate is large.
+        judgement: Option<Box<Judgement>>,
         origin: Origin,
     },
     /// Store a maintenance event (and re-commission the door).
@@ -53,11 +53,11 @@ pub(crate) enum Work {
 #[derive(Debug)]
 pub enum Reply {
     /// An operation stored (or found stored).
-    Operation(Written),
+    Operation(Box<Written>),
     /// An event stored.
     Event(EventRecord),
     /// An alarm after the change.
-    Alarm(AlarmRecord),
+    Alarm(Box<AlarmRecord>),
 }
 
 /// One queued write and where to send the answer.
@@ -199,7 +199,7 @@ impl Work {
     pub(crate) fn operation(op: Operation, d: Diagnosis) -> Work {
         Work::Operation {
             op: Arc::new(op),
-            judgement: Some(Judgement::Done(d)),
+            judgement: Some(Box::new(Judgement::Done(d))),
             origin: Origin::Http,
         }
     }
