@@ -324,6 +324,18 @@ fn alarms_follow_the_maintainers_workflow_and_maintenance_recommissions() {
         assert_eq!(r.status, 422, "{bad}: {}", r.text);
     }
     assert_eq!(post(&u("close"), b"{\"finding\": 3}").status, 400);
+    let huge = format!(r#"{{"finding": "roller", "note": "{}"}}"#, "x".repeat(9000));
+    let r = post(&u("close"), huge.as_bytes());
+    assert_eq!(r.status, 413, "a body over 8 KiB: {}", r.text);
+    let r = post(
+        &format!("{}/api/v1/doors/T02-D1/events", s.url),
+        format!(
+            r#"{{"kind": "inspection", "at": "2026-01-13T00:00:00Z", "note": "{}"}}"#,
+            "y".repeat(9000)
+        )
+        .as_bytes(),
+    );
+    assert_eq!(r.status, 413, "{}", r.text);
     let c = post(
         &u("close"),
         &j(json!({"finding": "roller", "note": "roller worn", "by": "ben"})),
