@@ -72,7 +72,7 @@ pub struct ReplayConfig {
     /// Requests in flight at once (HTTP: worker connections; MQTT: QoS 1 window).
     pub concurrency: usize,
     /// Send the operations this many times; copies after the first get the id suffix
-    /// `~rK` (K = 1, 2, …) so that they are new operations (load generation).
+    /// `.rK` (K = 1, 2, …; `~` is outside the id alphabet) so that they are new operations (load generation).
     pub repeat: usize,
     /// Per-request timeout, s.
     pub timeout_s: f64,
@@ -161,7 +161,7 @@ impl Prepared {
         if copy == 0 {
             self.operation_id.clone()
         } else {
-            format!("{}~r{copy}", self.operation_id)
+            format!("{}.r{copy}", self.operation_id)
         }
     }
 
@@ -321,7 +321,7 @@ impl Replayer {
     }
 
     /// Sends one batch; `copy` 0 sends the ids as they are, copy K ≥ 1 with suffix
-    /// `~rK`. `progress` is called with the number of operations done in this batch.
+    /// `.rK`. `progress` is called with the number of operations done in this batch.
     pub fn send(
         &mut self,
         ops: &[Prepared],
@@ -642,7 +642,7 @@ mod tests {
         };
         let p = Prepared::new(&op).expect("prepare");
         let back: Operation = serde_json::from_slice(&p.body(&p.id(2))).expect("json");
-        assert_eq!(back.operation_id, "5~r2");
+        assert_eq!(back.operation_id, "5.r2");
         assert_eq!(back.strokes, op.strokes);
         assert_eq!(p.id(0), "5");
         assert_eq!((back.started_at, back.ambient_c), (None, None));

@@ -55,7 +55,7 @@ pub struct Args {
     #[arg(long, value_name = "N", default_value_t = 4)]
     pub concurrency: usize,
     /// Send the dataset N times; copies after the first get operation ids suffixed
-    /// `~r1`, `~r2`, … (new operations: load generation).
+    /// `.r1`, `.r2`, … (the id alphabet allows `.`) (new operations: load generation).
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub repeat: usize,
     /// Per-request timeout, seconds.

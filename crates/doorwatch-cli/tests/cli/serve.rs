@@ -228,6 +228,17 @@ fn replay_reports_counts_throughput_and_latency() {
         (Some(0), Some(30)),
         "{r}"
     );
+    // Copies of a repeat are new operations the service accepts (ids in its alphabet).
+    doorwatch([
+        "replay",
+        ds.to_str().expect("utf8"),
+        "--to",
+        &serve.url,
+        "--repeat",
+        "2",
+    ])
+    .success()
+    .stdout_has("acknowledged 60 (30 new, 30 already stored), refused 0, failed 0");
     // Nowhere to send: not acknowledged, exit status 1, the reason printed.
     drop(serve);
     doorwatch([
