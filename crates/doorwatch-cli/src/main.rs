@@ -69,6 +69,10 @@ enum Command {
     #[cfg(feature = "server")]
     /// Export the alarms maintainers closed (their findings) as a labelled training set.
     Export(cmd::export::Args),
+    #[cfg(feature = "server")]
+    /// Make, list and revoke the service's API tokens.
+    #[command(subcommand)]
+    Token(cmd::token::Command),
 }
 
 fn main() -> ExitCode {
@@ -93,6 +97,8 @@ fn main() -> ExitCode {
         Command::Replay(a) => cmd::replay::run(a),
         #[cfg(feature = "server")]
         Command::Export(a) => cmd::export::run(a),
+        #[cfg(feature = "server")]
+        Command::Token(c) => cmd::token::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -142,7 +142,11 @@ const SCRIPT: &str = r#"// The alarm forms: POST their fields as JSON to the API
     Array.prototype.forEach.call(f.elements, function (el) {
       if (el.name && el.value) { body[el.name] = el.value; }
     });
-    fetch(f.dataset.api, { method: 'POST', headers: { 'Content-Type': 'application/json' },
+    // The session's CSRF token (cookie dw_csrf), echoed in a header another site cannot set.
+    var m = document.cookie.match(/(?:^|; )dw_csrf=([0-9a-f]+)/);
+    var headers = { 'Content-Type': 'application/json' };
+    if (m) { headers['X-CSRF-Token'] = m[1]; }
+    fetch(f.dataset.api, { method: 'POST', headers: headers,
                            body: JSON.stringify(body), credentials: 'same-origin' })
       .then(function (r) { return r.json().then(function (j) { return [r.ok, j]; }); })
       .then(function (x) {

@@ -1,14 +1,15 @@
 //! The HTTP API under `/api/v1` (JSON), described by `openapi.json`.
 
+use crate::auth::{Principal, Scope};
 use crate::logsafe::log_safe;
 use crate::service::{IngestError, Service};
 use crate::store::{OpsQuery, Origin, StoreError};
 use crate::time::{format_rfc3339_ms, now_ms, parse_time_ms};
-use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
 use serde::Serialize;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -101,6 +102,9 @@ impl From<IngestError> for ApiError {
             IngestError::Store(s) => s.into(),
             IngestError::Internal(m) => {
                 ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", m)
+            }
+            e @ IngestError::Forbidden { .. } => {
+                ApiError::new(StatusCode::FORBIDDEN, "forbidden", e.to_string())
             }
         }
     }
@@ -210,8 +214,15 @@ impl Params {
 /// Largest `limit` of the list routes.
 pub const MAX_LIMIT: i64 = 100_000;
 
-/// `GET /api/v1/health`.
-pub async fn health(State(s): AppState) -> ApiResult<Json<serde_json::Value>> {
+/// `GET /api/v1/health`: without a token that may read, only `{"status": "ok"}` (no
+/// paths, no broker addresses).
+pub async fn health(
+    State(s): AppState,
+    caller: Option<Extension<Principal>>,
+) -> ApiResult<Json<serde_json::Value>> {
+    if !caller.is_some_and(|Extension(p)| p.scopes.has(Scope::Read)) {
+        return Ok(Json(serde_json::json!({"status": "ok"})));
+    }
     let st = s.clone();
     let totals = blocking(move || st.store.totals()).await?;
     let c = &s.counters;
@@ -245,8 +256,13 @@ pub async fn health(State(s): AppState) -> ApiResult<Json<serde_json::Value>> {
 }
 
 /// `POST /api/v1/operations`.
-pub async fn post_operation(State(s): AppState, headers: HeaderMap, body: Body) -> Response {
-    match post_inner(&s, &headers, body).await {
+pub async fn post_operation(
+    State(s): AppState,
+    Extension(caller): Extension<Principal>,
+    headers: HeaderMap,
+    body: Body,
+) -> Response {
+    match post_inner(&s, caller, &headers, body).await {
         Ok(r) => r,
         Err(e) => {
             s.counters.rejected_http.fetch_add(1, Ordering::Relaxed);
@@ -282,7 +298,12 @@ pub(crate) fn require_json(headers: &HeaderMap) -> ApiResult<()> {
     ))
 }
 
-async fn post_inner(s: &Arc<Service>, headers: &HeaderMap, body: Body) -> ApiResult<Response> {
+async fn post_inner(
+    s: &Arc<Service>,
+    caller: Principal,
+    headers: &HeaderMap,
+    body: Body,
+) -> ApiResult<Response> {
     require_json(headers)?;
     let limit = s.config.max_body_bytes;
     let too_large = |size: String| {
@@ -314,7 +335,7 @@ async fn post_inner(s: &Arc<Service>, headers: &HeaderMap, body: Body) -> ApiRes
             )
         }
     })?;
-    let ing = s.ingest(bytes, Origin::Http).await?;
+    let ing = s.ingest_as(bytes, Origin::Http, Some(caller)).await?;
     let status = if ing.duplicate {
         StatusCode::OK
     } else {
@@ -389,6 +410,16 @@ pub async fn operation(
             "no operation `{operation_id}` stored for door `{door_id}`"
         ))),
     }
+}
+
+/// `GET /api/v1/tokens`: every token (no secrets), for admins.
+pub async fn tokens(
+    State(s): AppState,
+    Query(q): Query<Vec<(String, String)>>,
+) -> ApiResult<Response> {
+    Params::new(q, &[])?;
+    let rows = blocking(move || s.store.tokens()).await?;
+    Ok(Json(rows).into_response())
 }
 
 /// `GET /api/v1/openapi.json`.

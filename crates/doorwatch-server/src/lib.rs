@@ -6,11 +6,15 @@
 //! model), written to SQLite by a single group-commit writer ([`store`]) and only then
 //! acknowledged. See `docs/service.md` for the guarantees, the API and the schema.
 
+pub mod access;
 pub mod alarm_page;
 pub mod api;
+pub mod auth;
 pub mod dashboard;
 pub mod door_state_page;
 pub mod fake;
+pub mod hardening;
+pub mod login_page;
 pub mod logsafe;
 pub mod maintain;
 pub mod mqtt;

@@ -3,16 +3,17 @@
 //! so that they are ordered with the operations.
 
 use crate::api::{ApiError, ApiResult, AppState, MAX_LIMIT, Params, blocking, read_json};
+use crate::auth::Principal;
 use crate::service::Service;
 use crate::store::{
     AlarmQuery, AlarmRecord, DoorSummary, EventRecord, NewEvent, Reply, StoreError, StoredState,
 };
 use crate::time::parse_time_ms;
-use axum::Json;
 use axum::body::Body;
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
+use axum::{Extension, Json};
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::OperationParams;
 use doorwatch::door::alarm::{AlarmAction, AlarmState, Finding};
@@ -215,9 +216,21 @@ async fn written(rx: crate::store::Answer) -> ApiResult<Reply> {
 pub async fn post_event(
     State(s): AppState,
     Path(door_id): Path<String>,
+    Extension(caller): Extension<Principal>,
     headers: HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
+    if !caller.may_write(&door_id) {
+        return Err(ApiError::new(
+            StatusCode::FORBIDDEN,
+            "forbidden",
+            format!(
+                "token `{}` may not write door `{}` (see its --doors pattern)",
+                caller.name,
+                door_id.escape_debug()
+            ),
+        ));
+    }
     let b: EventBody = read_json(&headers, body, MAX_SMALL_BODY).await?;
     let kind = EventKind::ALL
         .into_iter()
@@ -289,6 +302,7 @@ struct AlarmBody {
 
 async fn act(
     s: Arc<Service>,
+    caller: Principal,
     alarm_id: String,
     headers: HeaderMap,
     body: Body,
@@ -314,7 +328,8 @@ async fn act(
         AlarmAction::Acknowledge
     };
     let note = text("note", b.note)?;
-    let by = text("by", b.by)?;
+    // Who acted: as given, else the token's name (authentication on).
+    let by = text("by", b.by)?.or_else(|| s.access.enabled.then(|| caller.name.clone()));
     match written(s.store.submit_alarm(alarm_id, action, note, by)).await? {
         Reply::Alarm(a) => Ok(Json(*a).into_response()),
         other => Err(ApiError::internal(format!("unexpected answer {other:?}"))),
@@ -325,20 +340,22 @@ async fn act(
 pub async fn acknowledge(
     State(s): AppState,
     Path(alarm_id): Path<String>,
+    Extension(caller): Extension<Principal>,
     headers: HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
-    act(s, alarm_id, headers, body, false).await
+    act(s, caller, alarm_id, headers, body, false).await
 }
 
 /// `POST /api/v1/alarms/{alarm_id}/close`.
 pub async fn close(
     State(s): AppState,
     Path(alarm_id): Path<String>,
+    Extension(caller): Extension<Principal>,
     headers: HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
-    act(s, alarm_id, headers, body, true).await
+    act(s, caller, alarm_id, headers, body, true).await
 }
 
 /// Most operations one export answers.

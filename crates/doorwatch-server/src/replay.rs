@@ -76,6 +76,9 @@ pub struct ReplayConfig {
     pub repeat: usize,
     /// Per-request timeout, s.
     pub timeout_s: f64,
+    /// The API token sent as `Authorization: Bearer …` (HTTP; never serialised).
+    #[serde(skip)]
+    pub token: Option<crate::auth::SecretText>,
 }
 
 impl ReplayConfig {
@@ -446,10 +449,13 @@ fn http(
                     }
                     let sent_at = if cfg.rate > 0.0 { at } else { Instant::now() };
                     tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
-                    let r = agent
+                    let mut req = agent
                         .post(&endpoint)
-                        .header("content-type", "application/json")
-                        .send(&body[..]);
+                        .header("content-type", "application/json");
+                    if let Some(t) = &cfg.token {
+                        req = req.header("authorization", format!("Bearer {}", t.expose()));
+                    }
+                    let r = req.send(&body[..]);
                     let ms = sent_at.elapsed().as_secs_f64() * 1e3;
                     let who = format!("{}/{id}", op.door_id);
                     match r {

@@ -1,31 +1,57 @@
 //! The router and the [`Server`] handle: runs the service on its own tokio runtime
 //! (so that callers — the CLI, tests — need no async code).
 
+use crate::access::{self, Audience, Need};
+use crate::auth::Scope;
 use crate::service::{Engine, ServerError, Service, ServiceConfig};
-use crate::{alarm_page, api, dashboard, maintain};
+use crate::{alarm_page, api, dashboard, hardening, login_page, maintain};
 use axum::Router;
+use axum::middleware::from_fn_with_state;
 use axum::routing::{MethodRouter, get, post};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-/// Every API route, `(method, path under /api/v1)`. The router is built from this table,
-/// and the OpenAPI test checks it against `openapi.json` both ways.
-pub const API_ROUTES: &[(&str, &str)] = &[
-    ("GET", "/health"),
-    ("POST", "/operations"),
-    ("GET", "/operations/{door_id}/{operation_id}"),
-    ("GET", "/doors"),
-    ("GET", "/doors/{door_id}"),
-    ("GET", "/doors/{door_id}/operations"),
-    ("GET", "/doors/{door_id}/events"),
-    ("POST", "/doors/{door_id}/events"),
-    ("GET", "/alarms"),
-    ("POST", "/alarms/{alarm_id}/acknowledge"),
-    ("POST", "/alarms/{alarm_id}/close"),
-    ("GET", "/export/labelled"),
-    ("GET", "/openapi.json"),
+/// Every API route, `(method, path under /api/v1, what it needs)`. The router is built
+/// from this table; the OpenAPI test checks it against `openapi.json` both ways (the
+/// need is each operation's `x-scope`), and the security test calls every route with
+/// every kind of token.
+pub const API_ROUTES: &[(&str, &str, Need)] = &[
+    ("GET", "/health", Need::Public),
+    ("POST", "/operations", Need::Scope(Scope::Ingest)),
+    (
+        "GET",
+        "/operations/{door_id}/{operation_id}",
+        Need::Scope(Scope::Read),
+    ),
+    ("GET", "/doors", Need::Scope(Scope::Read)),
+    ("GET", "/doors/{door_id}", Need::Scope(Scope::Read)),
+    (
+        "GET",
+        "/doors/{door_id}/operations",
+        Need::Scope(Scope::Read),
+    ),
+    ("GET", "/doors/{door_id}/events", Need::Scope(Scope::Read)),
+    (
+        "POST",
+        "/doors/{door_id}/events",
+        Need::Scope(Scope::Ingest),
+    ),
+    ("GET", "/alarms", Need::Scope(Scope::Read)),
+    (
+        "POST",
+        "/alarms/{alarm_id}/acknowledge",
+        Need::Scope(Scope::Maintain),
+    ),
+    (
+        "POST",
+        "/alarms/{alarm_id}/close",
+        Need::Scope(Scope::Maintain),
+    ),
+    ("GET", "/export/labelled", Need::Scope(Scope::Read)),
+    ("GET", "/tokens", Need::Scope(Scope::Admin)),
+    ("GET", "/openapi.json", Need::Public),
 ];
 
 /// The handler of one entry of [`API_ROUTES`].
@@ -43,35 +69,66 @@ pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>
         ("POST", "/alarms/{alarm_id}/acknowledge") => post(maintain::acknowledge),
         ("POST", "/alarms/{alarm_id}/close") => post(maintain::close),
         ("GET", "/export/labelled") => get(maintain::export_labelled),
+        ("GET", "/tokens") => get(api::tokens),
         ("GET", "/openapi.json") => get(api::openapi),
         _ => return None,
     })
 }
 
-/// The whole HTTP surface: `/api/v1/…` (JSON) and the dashboard (`/`, HTML).
+/// `handler` behind the [`access::guard`] for `need`.
+fn guarded(
+    service: &Arc<Service>,
+    need: Need,
+    audience: Audience,
+    handler: MethodRouter<Arc<Service>>,
+) -> MethodRouter<Arc<Service>> {
+    handler.layer(from_fn_with_state(
+        (service.clone(), need, audience),
+        access::guard,
+    ))
+}
+
+/// The whole HTTP surface: `/api/v1/…` (JSON) and the dashboard (`/`, HTML). Every
+/// route passes the [`access::guard`] of what it needs; every answer gets the
+/// [`hardening`] headers.
 pub fn router(service: Arc<Service>) -> Router {
+    let s = &service;
     let mut api = Router::new();
-    for (method, path) in API_ROUTES {
+    for (method, path, need) in API_ROUTES {
         if let Some(h) = api_handler(method, path) {
-            api = api.route(path, h);
+            api = api.route(path, guarded(s, *need, Audience::Api, h));
         }
     }
     let api = api
         .fallback(api::api_not_found)
         .method_not_allowed_fallback(api::method_not_allowed);
+    let read = Need::Scope(Scope::Read);
+    let page = Audience::Page;
     Router::new()
         .nest("/api/v1", api)
-        .route("/", get(dashboard::fleet_page))
-        .route("/doors/{door_id}", get(dashboard::door_page))
+        .route("/", guarded(s, read, page, get(dashboard::fleet_page)))
+        .route(
+            "/doors/{door_id}",
+            guarded(s, read, page, get(dashboard::door_page)),
+        )
         .route(
             "/operations/{door_id}/{operation_id}",
-            get(dashboard::operation_page),
+            guarded(s, read, page, get(dashboard::operation_page)),
         )
-        .route("/alarms", get(alarm_page::alarms_page))
+        .route(
+            "/alarms",
+            guarded(s, read, page, get(alarm_page::alarms_page)),
+        )
+        .route(
+            "/login",
+            get(login_page::login_page).post(login_page::login),
+        )
+        .route("/logout", post(login_page::logout))
         .route("/assets/alarms.js", get(alarm_page::script))
         .route("/assets/style.css", get(dashboard::style))
         .route("/assets/live.js", get(dashboard::script))
         .fallback(dashboard::not_found_page)
+        .layer(from_fn_with_state(service.clone(), hardening::harden))
         .with_state(service)
 }
 

@@ -1,7 +1,8 @@
 //! The service: configuration, shared state, the ingestion path shared by HTTP and
 //! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
-use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadError, PayloadLimits, parse_operation};
+use crate::auth::Principal;
+use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation};
 use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
 use doorwatch::Operation;
@@ -192,6 +193,13 @@ pub struct ServiceConfig {
     pub mqtt: Option<MqttConfig>,
     /// What diagnoses (shown by `/health` and the dashboard), e.g. the model's path.
     pub model: String,
+    /// Require an API token (or a dashboard session) on every route but `/health`
+    /// (which then says only `ok`), the OpenAPI description and the sign-in page.
+    /// Off (`serve --no-auth`) only on a loopback listen address.
+    pub auth: bool,
+    /// Host names the service answers for (the `Host` header without its port; empty:
+    /// any). A defence against DNS rebinding.
+    pub allowed_hosts: Vec<String>,
 }
 
 impl Default for ServiceConfig {
@@ -205,6 +213,8 @@ impl Default for ServiceConfig {
             max_batch: 256,
             mqtt: None,
             model: String::new(),
+            auth: true,
+            allowed_hosts: Vec::new(),
         }
     }
 }
@@ -260,6 +270,27 @@ impl ServiceConfig {
         }
         if let Some(m) = &self.mqtt {
             m.check()?;
+        }
+        if !self.auth && !self.listen_addr()?.ip().is_loopback() {
+            return Err(ServerError::Config {
+                field: "auth",
+                message: format!(
+                    "authentication can be turned off (--no-auth) only on a loopback address, not on {}; make tokens with `doorwatch token create`",
+                    self.listen
+                ),
+            });
+        }
+        for h in &self.allowed_hosts {
+            let ok = !h.is_empty()
+                && h.len() <= 253
+                && h.bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || b"-.[]:".contains(&b));
+            if !ok {
+                return Err(ServerError::Config {
+                    field: "allowed_hosts",
+                    message: format!("`{h}` is not a host name or address"),
+                });
+            }
         }
         Ok(())
     }
@@ -348,13 +379,21 @@ impl Engine {
 pub enum IngestError {
     /// The payload is malformed (nothing was stored).
     #[error(transparent)]
-    Payload(#[from] PayloadError),
+    Payload(#[from] crate::payload::PayloadError),
     /// The store refused or failed (nothing was stored).
     #[error(transparent)]
     Store(#[from] StoreError),
     /// The diagnoser panicked (a bug; nothing was stored).
     #[error("internal error: {0}")]
     Internal(String),
+    /// The caller's token may not write this door (nothing was stored).
+    #[error("token `{token}` may not write door `{door_id}` (see its --doors pattern)")]
+    Forbidden {
+        /// The token's name.
+        token: String,
+        /// The door of the operation.
+        door_id: String,
+    },
 }
 
 /// The answer to an accepted operation: its diagnosis and where it is stored.
@@ -413,6 +452,8 @@ pub struct Service {
     pub mqtt_connected: AtomicBool,
     /// Start time, ms since the epoch.
     pub started_ms: i64,
+    /// Tokens and dashboard sessions.
+    pub access: crate::access::Access,
 }
 
 impl Service {
@@ -425,12 +466,19 @@ impl Service {
                 message: format!("cannot keep per-door state with this model: {e}"),
             })?;
         }
+        if !config.auth {
+            tracing::warn!(
+                "authentication is OFF (--no-auth): anyone who reaches {} can read and write every door",
+                config.listen
+            );
+        }
         let store = Store::open(
             &config.db,
             config.keep_samples,
             config.max_batch,
             engine.per_door().cloned(),
         )?;
+        let config_auth = config.auth;
         Ok(Service {
             config,
             store,
@@ -438,6 +486,7 @@ impl Service {
             counters: Counters::default(),
             mqtt_connected: AtomicBool::new(false),
             started_ms: now_ms(),
+            access: crate::access::Access::new(config_auth, false),
         })
     }
 
@@ -448,18 +497,37 @@ impl Service {
         body: axum::body::Bytes,
         origin: Origin,
     ) -> Result<Ingested, IngestError> {
+        self.ingest_as(body, origin, None).await
+    }
+
+    /// [`Service::ingest`] for a caller that may write only some doors: an operation of
+    /// another door is refused ([`IngestError::Forbidden`]) before it is diagnosed.
+    pub async fn ingest_as(
+        self: &Arc<Self>,
+        body: axum::body::Bytes,
+        origin: Origin,
+        writer: Option<Principal>,
+    ) -> Result<Ingested, IngestError> {
         let limits = self.config.payload_limits();
         let engine = self.engine.clone();
         let parsed =
-            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), PayloadError> {
+            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), IngestError> {
                 let op = parse_operation(&body, &limits)?;
+                if let Some(p) = &writer
+                    && !p.may_write(&op.door_id)
+                {
+                    return Err(IngestError::Forbidden {
+                        token: p.name.clone(),
+                        door_id: op.door_id,
+                    });
+                }
                 let j = engine.judge(&op);
                 Ok((op, j))
             })
             .await;
         let (op, judgement) = match parsed {
             Ok(Ok(x)) => x,
-            Ok(Err(e)) => return Err(e.into()),
+            Ok(Err(e)) => return Err(e),
             Err(join) => {
                 // The panic text (which may name source files) goes to the log only.
                 tracing::error!(

@@ -169,6 +169,14 @@ schemas = {
     "Counts": obj({k: INT for k in ["operations", "healthy", "fault", "undetermined"]}),
     "LatestOperation": obj({"seq": INT, "operation_id": STR, "received_at": TIME, "verdict": VERDICT, "class": STR}),
     "DoorSummary": obj({"door_id": STR, "train": STR, "latest": ref("LatestOperation"), "counts": ref("Counts")}),
+    "Token": obj({
+        "token_id": {**STR, "description": "the public part of the token (`dw_<token_id>_…`)"},
+        "name": STR,
+        "scopes": {"type": "array", "items": {"type": "string", "enum": ["ingest", "read", "maintain", "admin"]}},
+        "doors": nullable({**STR, "description": "door-id patterns an ingest token may write (`T01-*`, comma-separated); null: every door"}),
+        "created_at": TIME,
+        "revoked_at": nullable(TIME),
+    }, description="An API token, without its secret (the history keeps only its SHA-256)"),
     "Health": obj({
         "status": {"type": "string", "enum": ["ok"]},
         "version": STR,
@@ -183,13 +191,13 @@ schemas = {
         "totals": obj({"operations": INT, "doors": INT, "with_samples": INT}),
         "counters": obj({k: INT for k in ["stored", "duplicates", "rejected_http", "rejected_mqtt", "mqtt_acked", "store_errors", "commits"]}),
         "mqtt": nullable(obj({"url": STR, "subscription": STR, "connected": BOOL})),
-    }),
+    }, required=["status"], description="Without a token that may read: only `status`"),
     "Error": obj({
         "status": INT,
         "code": {"type": "string", "enum": ["empty", "too_large", "bad_json", "invalid", "bad_body", "conflict",
                                              "not_found", "bad_query", "method_not_allowed", "unavailable",
                                              "store_error", "internal", "illegal_transition",
-                                             "unsupported_media_type"]},
+                                             "unsupported_media_type", "unauthorized", "forbidden", "bad_host"]},
         "message": {**STR, "description": "what is wrong, naming the JSON path / parameter"},
     }),
 }
@@ -200,6 +208,8 @@ def resp(desc, schema):
 ERR = ref("Error")
 def errors(*codes):
     text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
+            401: "no token, or a token that is unknown, revoked or malformed (header WWW-Authenticate)",
+            403: "the token lacks the route's scope, may not write this door, or a session write lacks X-CSRF-Token",
             413: "body too large", 415: "`Content-Type` is not `application/json`",
             422: "well-formed but breaks a rule of the format or of the service (ids, label, sample count, sample period)",
             503: "database unavailable"}
@@ -276,10 +286,30 @@ paths = {
                                               "X-Doorwatch-Without-Samples (left out: stored without samples; run serve --keep-samples), X-Doorwatch-Truncated",
                               "content": {"application/x-ndjson": {"schema": ref("Operation")}}},
                       **errors(400, 503)}}},
+    "/tokens": {"get": {"operationId": "listTokens", "summary": "Every API token (never the secrets)",
+                        "responses": {"200": resp("tokens, oldest first", {"type": "array", "items": ref("Token")}), **errors(400, 503)}}},
     "/openapi.json": {"get": {"operationId": "openapi", "summary": "This description",
                               "responses": {"200": {"description": "OpenAPI 3 document",
                                                     "content": {"application/json": {"schema": {"type": "object"}}}}}}},
 }
+
+# What each route needs (the router's API_ROUTES; the tests check both agree).
+SCOPES = {
+    ("get", "/health"): "public", ("get", "/openapi.json"): "public",
+    ("post", "/operations"): "ingest", ("post", "/doors/{door_id}/events"): "ingest",
+    ("post", "/alarms/{alarm_id}/acknowledge"): "maintain", ("post", "/alarms/{alarm_id}/close"): "maintain",
+    ("get", "/tokens"): "admin",
+}
+for path, ops in paths.items():
+    for method, op in ops.items():
+        scope = SCOPES.get((method, path), "read")
+        op["x-scope"] = scope
+        if scope == "public":
+            op["security"] = []
+        else:
+            op["security"] = [{"bearer": []}]
+            op["responses"].update(errors(401, 403))
+            op["description"] = (op.get("description", "") + f" Needs a token with the `{scope}` scope.").strip()
 
 doc = {
     "openapi": "3.0.3",
@@ -289,7 +319,11 @@ doc = {
                             "`{status, code, message}`; unknown query parameters are refused. See docs/service.md."},
     "servers": [{"url": "/api/v1"}],
     "paths": paths,
-    "components": {"schemas": schemas},
+    "security": [{"bearer": []}],
+    "components": {"schemas": schemas,
+                   "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer",
+                                                  "description": "an API token `dw_…` from `doorwatch token create`; "
+                                                                 "each operation's `x-scope` names the scope it needs"}}},
 }
 
 out = pathlib.Path(__file__).resolve().parent.parent / "src" / "openapi.json"

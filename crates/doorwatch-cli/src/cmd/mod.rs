@@ -19,4 +19,6 @@ pub mod roughset;
 #[cfg(feature = "server")]
 pub mod serve;
 pub mod simulate;
+#[cfg(feature = "server")]
+pub mod token;
 pub mod train;

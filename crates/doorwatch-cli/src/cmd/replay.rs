@@ -68,6 +68,11 @@ pub struct Args {
     /// Print the report as JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// A file holding the API token (`doorwatch token create --scope ingest`), sent as
+    /// `Authorization: Bearer …`. Default: the environment variable DOORWATCH_TOKEN, if
+    /// set. (Never on the command line, where other users see it.)
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
 }
 
 /// Operations read (and held serialised) at a time.
@@ -89,6 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         concurrency: args.concurrency,
         repeat: args.repeat,
         timeout_s: args.timeout,
+        token: super::token::api_token(args.token_file.as_deref())?,
     };
     cfg.check()?;
     let opts = ReadOptions::default();

@@ -21,12 +21,16 @@ door is answered with the stored diagnosis and not stored twice.
 
 Examples:
 
+  doorwatch token create --db doorwatch.sqlite --name me --scope read,maintain
   doorwatch serve --model model/MODEL.json
 
   doorwatch serve --model MODEL.json --db /var/lib/doorwatch/history.sqlite
       --listen 0.0.0.0:8080 --mqtt mqtt://broker:1883 --mqtt-share doorwatch --keep-samples
 
-Then open http://127.0.0.1:8080/ (dashboard) or /api/v1/openapi.json (API).";
+Then open http://127.0.0.1:8080/ (dashboard; sign in with the token) or
+/api/v1/openapi.json (API; send `Authorization: Bearer TOKEN`). Every route but
+/api/v1/health and the description needs a token with the right scope: see
+`doorwatch token create --help`. `--no-auth` turns that off on a loopback address only.";
 
 /// Arguments of `doorwatch serve`.
 #[derive(Debug, clap::Args)]
@@ -93,6 +97,16 @@ pub struct Args {
     /// `doorwatch diagnose --commissioning-ops`.
     #[arg(long, value_name = "N", default_value_t = 20)]
     pub commissioning_ops: usize,
+    /// Serve without authentication: anyone who reaches the port reads and writes every
+    /// door. Refused unless --listen is a loopback address; warns on every start.
+    /// Without it, every route but /api/v1/health (then only `ok`) needs a token: make
+    /// them with `doorwatch token create --db FILE`.
+    #[arg(long)]
+    pub no_auth: bool,
+    /// Answer only requests whose `Host` is this name or address (repeat for several;
+    /// without the port), against DNS rebinding. Default: any host.
+    #[arg(long, value_name = "HOST")]
+    pub allowed_host: Vec<String>,
     /// Diagnose with the built-in deterministic fake instead of a model (tests and load
     /// benchmarks only: fault when a stroke's mean |current| exceeds 2 A).
     #[arg(long, hide = true, conflicts_with = "model")]
@@ -197,6 +211,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             client_id: args.mqtt_client_id.clone(),
         }),
         model: model.clone(),
+        auth: !args.no_auth,
+        allowed_hosts: args.allowed_host.clone(),
     };
     config.check()?;
     let per_door = match &engine {
@@ -233,6 +249,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let _ = writeln!(out, "  model      {model}");
+    if config.auth {
+        let live = server
+            .service()
+            .store
+            .tokens()
+            .map(|t| t.iter().filter(|t| t.revoked_at.is_none()).count())
+            .unwrap_or(0);
+        let _ = writeln!(
+            out,
+            "  auth       tokens required ({live} in force{})",
+            if live == 0 {
+                format!(
+                    "; make one: doorwatch token create --db {} --name NAME --scope read",
+                    config.db.display()
+                )
+            } else {
+                String::new()
+            }
+        );
+    } else {
+        let _ = writeln!(
+            out,
+            "  auth       OFF (--no-auth): anyone who reaches {url} reads and writes every door"
+        );
+    }
     if let Some((calibrated, mode)) = per_door {
         let _ = writeln!(
             out,

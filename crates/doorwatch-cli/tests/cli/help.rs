@@ -6,7 +6,7 @@ fn help_lists_every_subcommand() {
     let mut run = run;
     for sub in [
         "demo", "simulate", "estimate", "pca", "features", "roughset", "train", "diagnose",
-        "evaluate", "serve", "replay",
+        "evaluate", "serve", "replay", "token",
     ] {
         run = run.stdout_has(sub);
     }

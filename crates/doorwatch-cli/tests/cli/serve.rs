@@ -62,8 +62,15 @@ impl Serve {
     fn start(db: &Path, log: &Path, extra: &[&str]) -> Serve {
         Serve::start_with(&["--fake-diagnoser"], db, log, extra)
     }
-    /// Starts `serve` with `model` (`--fake-diagnoser` or `--model PATH`).
+    /// Starts `serve` on loopback without authentication (`--no-auth`): the tests of
+    /// the data path; `tokens_guard_serve_and_replay` tests authentication.
     fn start_with(model: &[&str], db: &Path, log: &Path, extra: &[&str]) -> Serve {
+        let mut args = vec!["--no-auth"];
+        args.extend_from_slice(extra);
+        Serve::start_secured(model, db, log, &args)
+    }
+    /// Starts `serve` with `model` (`--fake-diagnoser` or `--model PATH`).
+    fn start_secured(model: &[&str], db: &Path, log: &Path, extra: &[&str]) -> Serve {
         let mut cmd = Command::new(bin());
         cmd.arg("serve")
             .args(model)
@@ -104,6 +111,91 @@ impl Drop for Serve {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// `token create` prints a token once; `serve` then refuses requests without it,
+/// `replay --token-file` writes with it, `token list` shows it without its secret, and
+/// `token revoke` stops it; `serve --no-auth` is refused off loopback.
+#[test]
+fn tokens_guard_serve_and_replay() {
+    let dir = TempDir::new("tokens");
+    let db = dir.join("h.sqlite");
+    let dbs = db.to_str().expect("path");
+    let created = doorwatch([
+        "token", "create", "--db", dbs, "--name", "train-01", "--scope", "ingest", "--doors", "T0*",
+    ])
+    .success();
+    let token = created.stdout().trim().to_string();
+    assert!(token.starts_with("dw_") && token.len() == 84, "{token:?}");
+    let file = dir.join("token.txt");
+    std::fs::write(&file, format!("{token}\n")).expect("write token");
+    doorwatch([
+        "token", "create", "--db", dbs, "--name", "x", "--scope", "writer",
+    ])
+    .failure()
+    .stderr_has("unknown scope `writer`");
+    doorwatch([
+        "token", "create", "--db", dbs, "--name", "r", "--scope", "read", "--doors", "T01-*",
+    ])
+    .failure()
+    .stderr_has("needs the ingest scope");
+    let listed = doorwatch(["token", "list", "--db", dbs, "--json"]).success();
+    assert!(listed.stdout().contains("train-01") && !listed.stdout().contains(&token[20..]));
+    let serve = Serve::start_secured(
+        &["--fake-diagnoser"],
+        &db,
+        &dir.join("s.log"),
+        &["--log", "info"],
+    );
+    let data = dir.join("ops.jsonl");
+    dataset(&data, 6, 60);
+    // Without the token: every operation refused (exit 1).
+    doorwatch(["replay", data.to_str().expect("p"), "--to", &serve.url])
+        .failure()
+        .stdout_has("HTTP 401");
+    let fdata = file.to_str().expect("p");
+    doorwatch([
+        "replay",
+        data.to_str().expect("p"),
+        "--to",
+        &serve.url,
+        "--token-file",
+        fdata,
+    ])
+    .success()
+    .stdout_has("replayed 6 operations");
+    assert!(
+        serve.stderr().contains("train-01"),
+        "uses are logged by name"
+    );
+    doorwatch(["token", "revoke", "--db", dbs, "train-01"])
+        .success()
+        .stdout_has("revoked token `train-01`");
+    std::thread::sleep(Duration::from_millis(2_200));
+    let more = dir.join("more.jsonl");
+    let mut f = std::fs::File::create(&more).expect("create");
+    serde_json::to_writer(&mut f, &op("T01-D1", "late", 60, 0.8)).expect("write");
+    doorwatch([
+        "replay",
+        more.to_str().expect("p"),
+        "--to",
+        &serve.url,
+        "--token-file",
+        fdata,
+    ])
+    .failure();
+    drop(serve);
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--no-auth",
+        "--listen",
+        "0.0.0.0:0",
+        "--db",
+        dbs,
+    ])
+    .failure()
+    .stderr_has("loopback");
 }
 
 fn lines(path: &Path) -> Vec<String> {

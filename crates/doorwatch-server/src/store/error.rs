@@ -91,6 +91,15 @@ pub enum StoreError {
     /// The writer thread has stopped (the service is shutting down).
     #[error("the database writer has stopped")]
     WriterGone,
+    /// A token's settings are invalid.
+    #[error(transparent)]
+    Auth(#[from] crate::auth::AuthError),
+    /// A token of that name exists already.
+    #[error("a token named `{name}` exists already (names are unique; revoked ones too)")]
+    TokenExists {
+        /// The name.
+        name: String,
+    },
 }
 
 /// Why a group-commit transaction failed.

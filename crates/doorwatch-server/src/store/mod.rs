@@ -16,6 +16,7 @@
 //! - `book`: the writer's cache of door states and active alarms ([`PerDoor`] judges);
 //! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
 //! - [`export`]: closed alarms' operations as a labelled training set;
+//! - [`tokens`]: API tokens (hashed secrets);
 //! - `queries`: the read pool and the queries;
 //! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
 //!
@@ -31,6 +32,7 @@ pub mod export;
 pub mod fingerprint;
 mod queries;
 pub mod schema;
+pub mod tokens;
 pub mod views;
 mod write;
 mod writer;
@@ -40,6 +42,7 @@ pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
 pub use schema::{MIGRATIONS, migrate};
+pub use tokens::{TokenRecord, Tokens};
 pub use views::{
     AlarmQuery, AlarmRecord, AlarmSeverity, Change, Counts, DoorSummary, EventRecord,
     LatestOperation, NewEvent, OperationDetail, OperationSummary, OpsQuery, Origin, SixParams,

@@ -11,6 +11,7 @@ use std::path::Path;
 pub const MIGRATIONS: &[&str] = &[
     include_str!("migrations/0001_init.sql"),
     include_str!("migrations/0002_door_state.sql"),
+    include_str!("migrations/0003_tokens.sql"),
 ];
 
 /// How long a connection waits for a lock before it gives up.

@@ -100,7 +100,7 @@ fn validate(doc: &Value, schema: &Value, v: &Value, path: &str, out: &mut Vec<St
     }
 }
 
-fn doc() -> Value {
+pub(crate) fn doc() -> Value {
     serde_json::from_str(doorwatch_server::api::OPENAPI_JSON).expect("openapi.json parses")
 }
 
@@ -121,16 +121,24 @@ fn the_description_lists_exactly_the_routes_of_the_router() {
         .collect();
     let routed: BTreeSet<(String, String)> = API_ROUTES
         .iter()
-        .map(|(m, p)| (m.to_string(), p.to_string()))
+        .map(|(m, p, _)| (m.to_string(), p.to_string()))
         .collect();
     assert_eq!(documented, routed);
-    for (m, p) in API_ROUTES {
+    for (m, p, need) in API_ROUTES {
         assert!(api_handler(m, p).is_some(), "{m} {p} has no handler");
+        let op = &d["paths"][*p][m.to_lowercase()];
+        assert_eq!(
+            op["x-scope"].as_str(),
+            Some(need.as_str()),
+            "{m} {p}: the description's x-scope differs from the router's"
+        );
+        let public = op["security"].as_array().is_some_and(|a| a.is_empty());
+        assert_eq!(public, need.as_str() == "public", "{m} {p}: security");
     }
 }
 
 /// Checks one answer against the description of `method path`.
-fn check(d: &Value, method: &str, path: &str, a: &Answer) {
+pub(crate) fn check(d: &Value, method: &str, path: &str, a: &Answer) {
     let op = &d["paths"][path][method.to_lowercase()];
     assert!(op.is_object(), "{method} {path} is not described");
     let r = &op["responses"][a.status.to_string()];
@@ -187,6 +195,8 @@ fn every_answer_of_the_service_matches_the_description() {
     };
     call("GET", "/health", "/health", None);
     call("GET", "/doors", "/doors", None);
+    call("GET", "/tokens", "/tokens", None);
+    call("GET", "/tokens", "/tokens?x=1", None);
     let ok = operation("T01-D1", "1", 80, 0.8);
     let fault = operation("T01-D1", "2", 80, 2.5);
     assert_eq!(
@@ -384,7 +394,7 @@ fn every_answer_of_the_service_matches_the_description() {
     let a = get(&u("/openapi.json"));
     assert_eq!(a.json, d, "the served description is the file");
     // Every documented route was exercised.
-    for (m, p) in API_ROUTES {
+    for (m, p, _) in API_ROUTES {
         if *p != "/openapi.json" {
             assert!(
                 seen.iter().any(|(sm, sp, _)| sm == m && sp == p),

@@ -113,6 +113,8 @@ impl TestServer {
             db: dir.join("doorwatch.sqlite"),
             listen: "127.0.0.1:0".into(),
             model: "fake".into(),
+            // The API tests run without tokens; auth.rs tests authentication.
+            auth: false,
             ..ServiceConfig::default()
         };
         tweak(&mut cfg);
@@ -132,6 +134,7 @@ impl TestServer {
             db: self.db(),
             listen: "127.0.0.1:0".into(),
             model: "restarted".into(),
+            auth: false,
             ..ServiceConfig::default()
         };
         let server = Server::start(cfg, engine).expect("restart server");
