@@ -36,7 +36,7 @@ for n, line in enumerate(open(sys.argv[2])):
     print(json.dumps(op))' "$k" "$work/w$k.jsonl" >> "$work/wear.jsonl"
 done
 
-"$dw" serve --model doorwatch-demo/model.json --db "$work/d.sqlite" --listen 127.0.0.1:0 \
+"$dw" serve --model doorwatch-demo/model.json --db "$work/d.sqlite" --listen 127.0.0.1:0 --no-auth \
     > "$work/serve.out" 2> "$work/serve.err" &
 pid=$!
 for _ in $(seq 100); do grep -q "listening on" "$work/serve.out" 2>/dev/null && break; sleep 0.1; done

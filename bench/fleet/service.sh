@@ -24,7 +24,7 @@ trap cleanup EXIT
 echo "== serve --history ${HISTORY:-auto}; $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); $OPS operations of two ~3.2 s strokes at $PERIOD ($(du -h "$WORK/ops.jsonl" | cut -f1) of JSON), replayed $REPEAT times"
 for keep in "" 1; do
   rm -f "$WORK"/db.sqlite*
-  "$BIN" serve --model "$WORK/demo/model.json" --db "$WORK/db.sqlite" --listen 127.0.0.1:0 \
+  "$BIN" serve --model "$WORK/demo/model.json" --db "$WORK/db.sqlite" --listen 127.0.0.1:0 --no-auth \
       --history "${HISTORY:-auto}" ${keep:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
   PID=$!
   for _ in $(seq 100); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done

@@ -46,7 +46,7 @@ DS="$WORK/ds"; [ -s "$WORK/ops.jsonl" ] && DS="$WORK/ops.jsonl"
 start_serve() {
   rm -f "$WORK"/bench.sqlite*
   "$BIN" serve "${DIAG[@]}" --db "$WORK/bench.sqlite" \
-      --listen 127.0.0.1:0 ${KEEP:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
+      --listen 127.0.0.1:0 --no-auth ${KEEP:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
   SERVE_PID=$!
   for _ in $(seq 100); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done
   URL=$(sed -n 's/^doorwatch serve: listening on //p' "$WORK/serve.out")
