@@ -89,7 +89,8 @@ fn write_all(
                     keep_samples,
                     fleet: fleet.as_ref(),
                 };
-                let r = w.write(op, judgement.take().map(|j| *j), *origin, book)?;
+                // Cloned, not taken: a failed batch is retried job by job.
+                let r = w.write(op, judgement.as_deref().cloned(), *origin, book)?;
                 if let Ok(Reply::Operation(wr)) = &r
                     && !wr.duplicate
                 {

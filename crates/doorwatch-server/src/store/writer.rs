@@ -1,8 +1,9 @@
 //! The writer thread and its group commit. Requests queue on a channel; the thread takes
 //! every request waiting at that moment (at most `max_batch`) into one transaction — one
 //! fsync for the whole batch — and answers each request only after that transaction has
-//! committed. A failed transaction is rolled back whole and every request in it is
-//! answered with the same [`BatchError`] (nothing acknowledged, nothing half-written).
+//! committed. A failed transaction is rolled back whole (nothing acknowledged, nothing
+//! half-written); its requests are then written one by one, so that one bad request
+//! does not fail the others — it alone is answered with its [`BatchError`].
 //!
 //! The thread knows nothing of SQL: it is handed the function that writes one batch
 //! ([`super::write::write_batch`] for SQLite).
@@ -21,6 +22,7 @@ use std::thread::JoinHandle;
 
 /// How an operation is judged: already diagnosed (stateless), or estimated and to be
 /// judged with its door's state in the transaction that stores it.
+#[derive(Clone)]
 pub enum Judgement {
     /// The diagnosis, made without door state.
     Done(Diagnosis),
@@ -178,19 +180,39 @@ fn group_commit<F>(
                     let _ = job.reply.send(res);
                 }
             }
+            Err(e) if batch.len() > 1 => {
+                // One bad job must not fail the others: write each alone.
+                tracing::warn!(error = %e, batch = batch.len(), "group commit failed; writing its jobs one by one");
+                for mut job in batch {
+                    let res = match write(std::slice::from_mut(&mut job)) {
+                        Ok((mut results, newest)) => {
+                            commits.fetch_add(1, Ordering::Relaxed);
+                            if let Some(seq) = newest {
+                                last_seq.fetch_max(seq, Ordering::AcqRel);
+                            }
+                            results.pop().unwrap_or(Err(StoreError::WriterGone))
+                        }
+                        Err(e) => failed(e, 1),
+                    };
+                    let _ = job.reply.send(res);
+                }
+            }
             Err(e) => {
-                tracing::error!(error = %e, batch = batch.len(), "transaction failed; batch rolled back");
-                let cause = Arc::new(e);
-                let operations = batch.len();
-                for job in batch {
-                    let _ = job.reply.send(Err(StoreError::Batch {
-                        operations,
-                        cause: cause.clone(),
-                    }));
+                if let Some(job) = batch.pop() {
+                    let _ = job.reply.send(failed(e, 1));
                 }
             }
         }
     }
+}
+
+/// The answer of a job whose transaction (of `operations` jobs) failed.
+fn failed(e: BatchError, operations: usize) -> Result<Reply, StoreError> {
+    tracing::error!(error = %e, operations, "transaction failed; rolled back");
+    Err(StoreError::Batch {
+        operations,
+        cause: Arc::new(e),
+    })
 }
 
 #[cfg(test)]
@@ -258,5 +280,54 @@ mod tests {
         let d = f.diagnose(&late);
         let gone = writer.submit(Work::operation(late, d)).blocking_recv();
         assert!(matches!(gone, Ok(Err(StoreError::WriterGone))));
+    }
+
+    fn id_of(job: &WriteJob) -> String {
+        match &job.work {
+            Work::Operation { op, .. } => op.operation_id.clone(),
+            _ => String::new(),
+        }
+    }
+
+    #[test]
+    fn one_bad_job_does_not_fail_the_others_of_its_batch() {
+        // A batch holding job "3" fails; the others succeed, alone or together. The
+        // answers are markers (`NotFound { what: id }`) routed back to each job.
+        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 64, |batch: &mut [WriteJob]| {
+            if batch.iter().any(|j| id_of(j) == "3") {
+                return Err(BatchError::Corrupt {
+                    path: "x.sqlite".into(),
+                    what: "job 3".into(),
+                    message: "refused by the test".into(),
+                });
+            }
+            let results = batch
+                .iter()
+                .map(|j| Err(StoreError::NotFound { what: id_of(j) }))
+                .collect();
+            Ok((results, None))
+        })
+        .expect("spawn");
+        let f = FakeDiagnoser::default();
+        let answers: Vec<_> = (0..8)
+            .map(|k| {
+                let o = op(&k.to_string());
+                let d = f.diagnose(&o);
+                writer.submit(Work::operation(o, d))
+            })
+            .collect();
+        for (k, a) in answers.into_iter().enumerate() {
+            match a.blocking_recv().expect("answered") {
+                Err(StoreError::NotFound { what }) => {
+                    assert_ne!(k, 3);
+                    assert_eq!(what, k.to_string(), "each job gets its own answer");
+                }
+                Err(StoreError::Batch { operations, .. }) => {
+                    assert_eq!((k, operations), (3, 1), "only the bad job fails, alone");
+                }
+                other => panic!("job {k}: {other:?}"),
+            }
+        }
+        writer.close();
     }
 }

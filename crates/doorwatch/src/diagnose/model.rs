@@ -137,6 +137,7 @@ pub struct DoorModel {
 }
 
 /// The result of stage 1 and the offsets, for one operation.
+#[derive(Clone)]
 pub(crate) struct Prepared {
     pub(crate) est: OperationEstimate,
     pub(crate) lookup: Lookup,

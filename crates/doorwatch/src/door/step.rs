@@ -51,6 +51,7 @@ fn median(rows: &[[f64; 6]]) -> V6 {
 /// model), [`Fleet::apply`] then finishes the diagnosis with the door's state. The
 /// service estimates on its worker pool and applies in its writer, in the transaction
 /// that stores the operation and the door's new state.
+#[derive(Clone)]
 pub struct Estimated(Result<crate::diagnose::Prepared, String>);
 
 impl std::fmt::Debug for Estimated {
