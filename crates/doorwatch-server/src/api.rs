@@ -353,13 +353,15 @@ async fn post_inner(
     Ok(resp)
 }
 
-/// `GET /api/v1/doors`.
+/// `GET /api/v1/doors?after=&limit=`: doors by id, a page at a time.
 pub async fn doors(
     State(s): AppState,
     Query(q): Query<Vec<(String, String)>>,
 ) -> ApiResult<Response> {
-    Params::new(q, &[])?;
-    let rows = blocking(move || s.store.doors()).await?;
+    let p = Params::new(q, &["after", "limit"])?;
+    let limit = p.int("limit", 1, MAX_LIMIT)?.unwrap_or(DEFAULT_LIMIT) as usize;
+    let after = p.get("after").map(str::to_string);
+    let rows = blocking(move || s.store.doors_page(after.as_deref(), limit)).await?;
     Ok(Json(rows).into_response())
 }
 

@@ -30,3 +30,4 @@ pub use service::{
 };
 pub use store::{Origin, Store, StoreError};
 pub mod replay;
+pub mod retention;

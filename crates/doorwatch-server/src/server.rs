@@ -190,6 +190,8 @@ impl Server {
                             None
                         }
                     };
+                    let retention =
+                        tokio::spawn(crate::retention::run(svc.clone(), stop_rx.clone()));
                     let mut rx = stop_rx.clone();
                     let served = axum::serve(listener, router(svc.clone()))
                         .with_graceful_shutdown(async move {
@@ -199,6 +201,7 @@ impl Server {
                     if let Some(m) = mqtt {
                         let _ = m.await;
                     }
+                    let _ = retention.await;
                     served.map_err(|source| ServerError::Io {
                         what: "serving HTTP",
                         source,

@@ -200,6 +200,11 @@ pub struct ServiceConfig {
     /// Host names the service answers for (the `Host` header without its port; empty:
     /// any). A defence against DNS rebinding.
     pub allowed_hosts: Vec<String>,
+    /// Delete operations (and their samples) received more than this many days ago;
+    /// `None`: keep everything. Operations of alarms not yet closed are kept.
+    pub retain_days: Option<f64>,
+    /// Delete raw samples received more than this many days ago (the diagnoses stay).
+    pub retain_samples_days: Option<f64>,
 }
 
 impl Default for ServiceConfig {
@@ -215,6 +220,8 @@ impl Default for ServiceConfig {
             model: String::new(),
             auth: true,
             allowed_hosts: Vec::new(),
+            retain_days: None,
+            retain_samples_days: None,
         }
     }
 }
@@ -279,6 +286,19 @@ impl ServiceConfig {
                     self.listen
                 ),
             });
+        }
+        for (field, d) in [
+            ("retain_days", self.retain_days),
+            ("retain_samples_days", self.retain_samples_days),
+        ] {
+            if let Some(d) = d
+                && !(d.is_finite() && (0.001..=36_500.0).contains(&d))
+            {
+                return Err(ServerError::Config {
+                    field,
+                    message: format!("{d} is outside 0.001–36500 days"),
+                });
+            }
         }
         for h in &self.allowed_hosts {
             let ok = !h.is_empty()

@@ -97,6 +97,14 @@ pub struct Args {
     /// `doorwatch diagnose --commissioning-ops`.
     #[arg(long, value_name = "N", default_value_t = 20)]
     pub commissioning_ops: usize,
+    /// Delete operations (with their samples) received more than DAYS ago (checked at
+    /// start and every 10 minutes). Operations of alarms not yet closed are kept; the
+    /// doors' counts, states, events and alarms stay. Default: keep everything.
+    #[arg(long, value_name = "DAYS")]
+    pub retain: Option<f64>,
+    /// Delete raw samples received more than DAYS ago (the diagnoses stay).
+    #[arg(long, value_name = "DAYS", requires = "keep_samples")]
+    pub retain_samples: Option<f64>,
     /// Serve without authentication: anyone who reaches the port reads and writes every
     /// door. Refused unless --listen is a loopback address; warns on every start.
     /// Without it, every route but /api/v1/health (then only `ok`) needs a token: make
@@ -213,6 +221,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         model: model.clone(),
         auth: !args.no_auth,
         allowed_hosts: args.allowed_host.clone(),
+        retain_days: args.retain,
+        retain_samples_days: args.retain_samples,
     };
     config.check()?;
     let per_door = match &engine {

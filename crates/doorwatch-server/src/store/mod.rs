@@ -17,6 +17,7 @@
 //! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
 //! - [`export`]: closed alarms' operations as a labelled training set;
 //! - [`tokens`]: API tokens (hashed secrets);
+//! - [`prune`]: retention (old operations and samples, in bounded steps);
 //! - `queries`: the read pool and the queries;
 //! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
 //!
@@ -30,6 +31,7 @@ pub mod error;
 mod events;
 pub mod export;
 pub mod fingerprint;
+pub mod prune;
 mod queries;
 pub mod schema;
 pub mod tokens;
@@ -138,6 +140,11 @@ impl Store {
             note,
             by,
         })
+    }
+
+    /// Queues one retention step (ordered with the writes); answers [`Reply::Pruned`].
+    pub fn submit_prune(&self, p: prune::Prune) -> Answer {
+        self.writer.submit(writer::Work::Prune(p))
     }
 
     /// Stops accepting writes, lets the writer finish what is queued, and waits for it.

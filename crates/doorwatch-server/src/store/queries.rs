@@ -73,13 +73,24 @@ impl Store {
 
     /// Every door with its latest verdict and counts, by door id.
     pub fn doors(&self) -> Result<Vec<DoorSummary>, StoreError> {
+        self.doors_page(None, usize::MAX)
+    }
+
+    /// At most `limit` doors with ids after `after`, by door id (a paging cursor: pass
+    /// the last id seen).
+    pub fn doors_page(
+        &self,
+        after: Option<&str>,
+        limit: usize,
+    ) -> Result<Vec<DoorSummary>, StoreError> {
+        let limit = i64::try_from(limit).unwrap_or(i64::MAX);
         self.read(|c| {
             let mut st = c.prepare_cached(
                 "SELECT door_id, train, operations, healthy, fault, undetermined, last_seq,
                         last_operation_id, last_received_ms, last_verdict, last_class
-                 FROM doors ORDER BY door_id",
+                 FROM doors WHERE ?1 IS NULL OR door_id > ?1 ORDER BY door_id LIMIT ?2",
             )?;
-            let rows = st.query_map([], |r| {
+            let rows = st.query_map(params![after, limit], |r| {
                 Ok(DoorSummary {
                     door_id: r.get(0)?,
                     train: r.get(1)?,

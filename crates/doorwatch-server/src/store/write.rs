@@ -114,6 +114,7 @@ fn write_all(
                 now,
                 book,
             )?,
+            Work::Prune(p) => Ok(super::prune::prune(&tx, path, p)?),
         };
         results.push(res);
     }

@@ -49,6 +49,8 @@ pub(crate) enum Work {
         note: Option<String>,
         by: Option<String>,
     },
+    /// Delete old rows (retention).
+    Prune(super::prune::Prune),
 }
 
 /// The answer to one write.
@@ -60,6 +62,8 @@ pub enum Reply {
     Event(EventRecord),
     /// An alarm after the change.
     Alarm(Box<AlarmRecord>),
+    /// What a retention step deleted.
+    Pruned(super::prune::Pruned),
 }
 
 /// One queued write and where to send the answer.

@@ -493,3 +493,72 @@ fn concurrent_posts_are_all_stored_once() {
     assert_eq!(h.json["totals"]["doors"], 6);
     assert!(h.json["counters"]["commits"].as_i64().unwrap_or(0) <= 60);
 }
+
+#[test]
+fn doors_come_a_page_at_a_time_by_id() {
+    let s = TestServer::start("doors-page", false);
+    for d in ["T02-D1", "T01-D2", "T01-D1", "T03-D1", "T01-D3"] {
+        assert_eq!(post_op(&s, &operation(d, "1", 60, 0.8)).status, 201);
+    }
+    let ids = |q: &str| -> Vec<String> {
+        let a = get(&format!("{}/api/v1/doors{q}", s.url));
+        assert_eq!(a.status, 200, "{q}: {}", a.text);
+        a.json
+            .as_array()
+            .expect("array")
+            .iter()
+            .map(|d| d["door_id"].as_str().expect("id").to_string())
+            .collect()
+    };
+    assert_eq!(ids(""), ["T01-D1", "T01-D2", "T01-D3", "T02-D1", "T03-D1"]);
+    assert_eq!(ids("?limit=2"), ["T01-D1", "T01-D2"]);
+    assert_eq!(ids("?limit=2&after=T01-D2"), ["T01-D3", "T02-D1"]);
+    assert_eq!(ids("?after=T02-D1"), ["T03-D1"]);
+    assert!(ids("?after=T03-D1").is_empty());
+    for bad in ["?limit=0", "?limit=100001", "?page=2"] {
+        assert_eq!(
+            get(&format!("{}/api/v1/doors{bad}", s.url)).status,
+            400,
+            "{bad}"
+        );
+    }
+}
+
+#[test]
+fn retention_deletes_old_operations_and_samples() {
+    let s = TestServer::start_with("retention", |c| {
+        c.keep_samples = true;
+        c.retain_days = Some(30.0);
+        c.retain_samples_days = Some(7.0);
+    });
+    for k in 0..6 {
+        assert_eq!(
+            post_op(&s, &operation("T01-D1", &k.to_string(), 60, 0.8)).status,
+            201
+        );
+    }
+    // 0, 1: 40 days old; 2, 3: 10 days; 4, 5: new.
+    let day = 86_400_000i64;
+    let now = doorwatch_server::time::now_ms();
+    let c = rusqlite::Connection::open(s.db()).expect("db");
+    for (ids, age) in [("'0','1'", 40), ("'2','3'", 10)] {
+        c.execute(
+            &format!("UPDATE operations SET received_ms = ?1 WHERE operation_id IN ({ids})"),
+            [now - age * day],
+        )
+        .expect("age");
+    }
+    let svc = s.server.as_ref().expect("server").service().clone();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("rt");
+    let n = rt.block_on(doorwatch_server::retention::prune_now(&svc));
+    assert_eq!((n.operations, n.samples), (2, 4), "{n:?}");
+    assert_eq!(count(&s.db(), "operations"), 4);
+    assert_eq!(count(&s.db(), "samples"), 2);
+    let d = get(&format!("{}/api/v1/doors/T01-D1/operations", s.url));
+    assert_eq!(d.json.as_array().map(Vec::len), Some(4));
+    let again = rt.block_on(doorwatch_server::retention::prune_now(&svc));
+    assert_eq!((again.operations, again.samples), (0, 0));
+}
