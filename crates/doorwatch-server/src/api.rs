@@ -102,6 +102,9 @@ impl From<IngestError> for ApiError {
             IngestError::Internal(m) => {
                 ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", m)
             }
+            e @ IngestError::DoorMismatch { .. } => {
+                ApiError::new(StatusCode::FORBIDDEN, "door_mismatch", e.to_string())
+            }
         }
     }
 }
@@ -389,6 +392,26 @@ pub async fn operation(
             "no operation `{operation_id}` stored for door `{door_id}`"
         ))),
     }
+}
+
+/// Default `limit` of `GET /api/v1/rejected`.
+pub const REJECTED_DEFAULT_LIMIT: i64 = 100;
+
+/// Largest `limit` of `GET /api/v1/rejected`.
+pub const REJECTED_MAX_LIMIT: i64 = 1000;
+
+/// `GET /api/v1/rejected?limit=&after=`: dead letters, newest first.
+pub async fn rejected(
+    State(s): AppState,
+    Query(q): Query<Vec<(String, String)>>,
+) -> ApiResult<Response> {
+    let p = Params::new(q, &["limit", "after"])?;
+    let limit = p
+        .int("limit", 1, REJECTED_MAX_LIMIT)?
+        .unwrap_or(REJECTED_DEFAULT_LIMIT) as usize;
+    let after = p.int("after", 1, i64::MAX)?;
+    let rows = blocking(move || s.store.rejected(limit, after)).await?;
+    Ok(Json(rows).into_response())
 }
 
 /// `GET /api/v1/openapi.json`.

@@ -14,6 +14,7 @@ pub mod fake;
 pub mod logsafe;
 pub mod maintain;
 pub mod mqtt;
+pub mod mqtt_connect;
 pub mod payload;
 pub mod server;
 pub mod service;

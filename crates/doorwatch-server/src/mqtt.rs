@@ -1,21 +1,28 @@
 //! MQTT ingestion: subscribe (QoS 1) to `doorwatch/+/operations` — or
 //! `$share/GROUP/doorwatch/+/operations`, an MQTT v5 shared subscription through which
 //! the broker splits the stream between several instances — and acknowledge each
-//! message only after its operation is committed.
+//! message only after its operation (or its dead letter) is committed.
 //!
+//! - The door id is the topic level the filter's `+` matches: a payload whose `door_id`
+//!   differs is refused (`door_mismatch`).
 //! - Accepted (stored, or an idempotent duplicate): PUBACK after the commit.
-//! - Malformed payload, or an id reused with different content: logged (warn, with the
-//!   topic and the message), counted (`rejected_mqtt` in `/health`), stored nowhere,
-//!   and acknowledged so that the broker does not redeliver it forever.
-//! - Store failure (disk full, I/O error): not acknowledged; the broker redelivers it
-//!   after the next reconnection.
+//! - Refused for a reason other than the store (malformed payload, invalid content, a
+//!   door mismatch, an id reused with different content, a diagnosis failure): logged
+//!   (warn, escaped), counted (`rejected_mqtt` in `/health`), stored as a dead letter
+//!   (`GET /api/v1/rejected`), and acknowledged after that commit, so that the broker
+//!   does not redeliver it forever.
+//! - Store failure (disk full, I/O error), also of the dead letter: not acknowledged;
+//!   the broker redelivers it after the next reconnection.
+//! - In flight: at most `max_inflight` messages (default 16) — the MQTT v5
+//!   receive-maximum asked of the broker, and a semaphore on the handling tasks: when
+//!   it is full the client stops reading from the broker until a task finishes.
 
 use crate::logsafe::log_safe;
 use crate::service::{IngestError, MqttConfig, ServerError, Service};
-use crate::store::{Origin, StoreError};
+use crate::store::{NewRejected, Origin, Reply, StoreError};
 use rumqttc::v5::mqttbytes::QoS;
 use rumqttc::v5::mqttbytes::v5::{Packet, Publish, SubscribeReasonCode};
-use rumqttc::v5::{AsyncClient, Event, MqttOptions};
+use rumqttc::v5::{AsyncClient, Event};
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
@@ -28,12 +35,10 @@ pub async fn run(
     mut stop: tokio::sync::watch::Receiver<bool>,
     ready: std::sync::mpsc::Sender<Result<(), ServerError>>,
 ) {
-    let (host, port) = match cfg.host_port() {
-        Ok(hp) => hp,
-        Err(e) => {
-            let _ = ready.send(Err(e));
-            return;
-        }
+    let url = cfg.url.clone();
+    let fail = |message: String| ServerError::Mqtt {
+        url: url.clone(),
+        message,
     };
     let persistent = cfg.client_id.is_some();
     let client_id = cfg.client_id.clone().unwrap_or_else(|| {
@@ -43,22 +48,30 @@ pub async fn run(
             crate::time::now_ms() % 1_000_000_000
         )
     });
-    let mut opts = MqttOptions::new(client_id.clone(), host, port);
+    let mut opts = match cfg.auth().options(&cfg.url, client_id.clone()) {
+        Ok(o) => o,
+        Err(e) => {
+            let _ = ready.send(Err(fail(e.to_string())));
+            return;
+        }
+    };
+    let inflight = usize::from(cfg.max_inflight.max(1));
     opts.set_manual_acks(true)
+        .set_receive_maximum(Some(cfg.max_inflight.max(1)))
         .set_keep_alive(Duration::from_secs(30))
         .set_max_packet_size(Some((service.config.max_body_bytes + (64 << 10)) as u32));
     if persistent {
         opts.set_clean_start(false)
             .set_session_expiry_interval(Some(86_400));
     }
-    let (client, mut events) = AsyncClient::new(opts, 256);
+    // Room for every in-flight task's acknowledgement while the loop waits for a permit.
+    let (client, mut events) = AsyncClient::new(opts, inflight + 256);
     let subscription = cfg.subscription();
     let mut ready = Some(ready);
+    let permits = Arc::new(tokio::sync::Semaphore::new(inflight));
+    // At most `inflight` tasks: each holds a permit.
     let mut tasks = tokio::task::JoinSet::new();
-    let fail = |message: String| ServerError::Mqtt {
-        url: cfg.url.clone(),
-        message,
-    };
+    let cfg = Arc::new(cfg);
     loop {
         let ev = tokio::select! {
             _ = stop.wait_for(|s| *s) => break,
@@ -99,8 +112,17 @@ pub async fn run(
                 }
             }
             Ok(Event::Incoming(Packet::Publish(p))) => {
-                let (svc, c) = (service.clone(), client.clone());
-                tasks.spawn(handle(svc, c, p));
+                // Full: stop reading from the broker until a task finishes.
+                let permit = tokio::select! {
+                    _ = stop.wait_for(|s| *s) => break,
+                    p = permits.clone().acquire_owned() => p,
+                };
+                let Ok(permit) = permit else { break };
+                let (svc, c, conf) = (service.clone(), client.clone(), cfg.clone());
+                tasks.spawn(async move {
+                    handle(svc, c, &conf, p).await;
+                    drop(permit);
+                });
             }
             Ok(Event::Incoming(Packet::Disconnect(d))) => {
                 service.mqtt_connected.store(false, Ordering::Relaxed);
@@ -110,7 +132,7 @@ pub async fn run(
             Err(e) => {
                 service.mqtt_connected.store(false, Ordering::Relaxed);
                 if let Some(r) = ready.take() {
-                    let _ = r.send(Err(fail(format!("cannot connect: {e}"))));
+                    let _ = r.send(Err(fail(crate::mqtt_connect::describe(&e))));
                     return;
                 }
                 tracing::warn!(error = %e, "MQTT connection lost; reconnecting in 1 s");
@@ -139,9 +161,16 @@ pub async fn run(
     service.mqtt_connected.store(false, Ordering::Relaxed);
 }
 
-async fn handle(service: Arc<Service>, client: AsyncClient, p: Publish) {
-    let topic = log_safe(&String::from_utf8_lossy(&p.topic)).into_owned();
-    match service.ingest(p.payload.clone(), Origin::Mqtt).await {
+async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p: Publish) {
+    let raw_topic = String::from_utf8_lossy(&p.topic).into_owned();
+    let topic = log_safe(&raw_topic).into_owned();
+    // The broker matched the filter, so the `+` level exists; an empty door (never a
+    // valid id) refuses the message otherwise.
+    let topic_door = cfg.door_of(&raw_topic).unwrap_or("").to_string();
+    match service
+        .ingest_for(p.payload.clone(), Origin::Mqtt, Some(topic_door.clone()))
+        .await
+    {
         Ok(ing) => {
             tracing::debug!(
                 topic,
@@ -152,35 +181,84 @@ async fn handle(service: Arc<Service>, client: AsyncClient, p: Publish) {
             );
             ack(&service, &client, &p).await;
         }
-        Err(IngestError::Payload(e)) => {
+        // Not the store's fault: the message would fail again. A dead letter, then
+        // acknowledged: never redelivered forever.
+        Err(
+            e @ (IngestError::Payload(_)
+            | IngestError::Internal(_)
+            | IngestError::DoorMismatch { .. }
+            | IngestError::Store(StoreError::Conflict { .. })),
+        ) => {
             service
                 .counters
                 .rejected_mqtt
                 .fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(topic, error = %log_safe(&e.to_string()), "MQTT payload refused (acknowledged, not stored)");
-            ack(&service, &client, &p).await;
-        }
-        // A message the diagnoser fails on would fail again: never redelivered forever.
-        Err(e @ IngestError::Internal(_)) => {
-            service
-                .counters
-                .rejected_mqtt
-                .fetch_add(1, Ordering::Relaxed);
-            tracing::error!(topic, error = %log_safe(&e.to_string()), "MQTT operation failed diagnosis (acknowledged, not stored)");
-            ack(&service, &client, &p).await;
-        }
-        Err(IngestError::Store(e @ StoreError::Conflict { .. })) => {
-            service
-                .counters
-                .rejected_mqtt
-                .fetch_add(1, Ordering::Relaxed);
-            tracing::warn!(topic, error = %log_safe(&e.to_string()), "MQTT operation refused (acknowledged, not stored)");
-            ack(&service, &client, &p).await;
+            let message = e.to_string();
+            if matches!(e, IngestError::Internal(_)) {
+                tracing::error!(topic, code = e.code(), error = %log_safe(&message), "MQTT operation failed diagnosis (dead letter)");
+            } else {
+                tracing::warn!(topic, code = e.code(), error = %log_safe(&message), "MQTT message refused (dead letter)");
+            }
+            let door_id = match &e {
+                IngestError::DoorMismatch { door_id, .. } => Some(door_id.clone()),
+                _ => payload_door(&p.payload).await,
+            };
+            let letter = NewRejected::new(
+                Origin::Mqtt,
+                Some(&raw_topic),
+                Some(&topic_door),
+                door_id.as_deref(),
+                e.code(),
+                &message,
+                &p.payload,
+            );
+            match service.store.submit_rejected(letter).await {
+                Ok(Ok(Reply::Rejected(id))) => {
+                    tracing::debug!(topic, rejected_id = id, "dead letter stored");
+                    ack(&service, &client, &p).await;
+                }
+                Ok(Ok(other)) => {
+                    tracing::error!(
+                        topic,
+                        "the writer answered a dead letter with {other:?}; not acknowledged"
+                    );
+                }
+                Ok(Err(se)) => {
+                    service
+                        .counters
+                        .store_errors
+                        .fetch_add(1, Ordering::Relaxed);
+                    tracing::error!(topic, error = %log_safe(&se.to_string()), "dead letter not stored; not acknowledged (the broker will redeliver it)");
+                }
+                Err(_) => {
+                    tracing::error!(
+                        topic,
+                        "the database writer has stopped; dead letter not stored, not acknowledged"
+                    );
+                }
+            }
         }
         Err(e) => {
             tracing::error!(topic, error = %log_safe(&e.to_string()), "MQTT operation not stored; not acknowledged (the broker will redeliver it)");
         }
     }
+}
+
+/// The payload's `door_id` if it is JSON with a string `door_id` (for the dead letter).
+async fn payload_door(payload: &axum::body::Bytes) -> Option<String> {
+    #[derive(serde::Deserialize)]
+    struct Head {
+        door_id: Option<String>,
+    }
+    let bytes = payload.clone();
+    tokio::task::spawn_blocking(move || {
+        serde_json::from_slice::<Head>(&bytes)
+            .ok()
+            .and_then(|h| h.door_id)
+    })
+    .await
+    .ok()
+    .flatten()
 }
 
 async fn ack(service: &Service, client: &AsyncClient, p: &Publish) {

@@ -52,12 +52,16 @@ pub enum ReplayError {
 pub enum Target {
     /// A doorwatch service, `http://HOST:PORT` (POST /api/v1/operations).
     Http(String),
-    /// An MQTT broker `mqtt://HOST[:PORT]`; `topic` may contain `{door}`.
+    /// An MQTT broker `mqtt://HOST[:PORT]` or `mqtts://HOST[:PORT]` (TLS); `topic` may
+    /// contain `{door}`.
     Mqtt {
         /// Broker URL.
         url: String,
         /// Topic template, default `doorwatch/{door}/operations`.
         topic: String,
+        /// Login and TLS settings (the password is never serialised).
+        #[serde(default)]
+        auth: crate::mqtt_connect::MqttAuth,
     },
 }
 
@@ -106,8 +110,14 @@ impl ReplayConfig {
                     );
                 }
             }
-            Target::Mqtt { url, .. } => {
-                crate::service::parse_mqtt_url(url).map_err(|e| ReplayError::Config {
+            Target::Mqtt { url, auth, .. } => {
+                let addr = crate::mqtt_connect::parse_broker_url(url).map_err(|e| {
+                    ReplayError::Config {
+                        field: "mqtt",
+                        message: e.to_string(),
+                    }
+                })?;
+                auth.check(&addr).map_err(|e| ReplayError::Config {
                     field: "mqtt",
                     message: e.to_string(),
                 })?;
@@ -339,12 +349,12 @@ impl Replayer {
                 http(ops, copy, k0, &self.cfg, url, start, &self.tally, progress);
                 Ok(())
             }
-            Target::Mqtt { url, topic } => mqtt(
+            Target::Mqtt { url, topic, auth } => mqtt(
                 ops,
                 copy,
                 k0,
                 &self.cfg,
-                url,
+                (url, auth),
                 topic,
                 start,
                 &self.tally,
@@ -507,7 +517,7 @@ fn mqtt(
     copy: usize,
     k0: usize,
     cfg: &ReplayConfig,
-    url: &str,
+    (url, auth): (&str, &crate::mqtt_connect::MqttAuth),
     topic: &str,
     start: Instant,
     tally: &Tally,
@@ -516,19 +526,18 @@ fn mqtt(
     use rumqttc::Outgoing;
     use rumqttc::v5::mqttbytes::QoS;
     use rumqttc::v5::mqttbytes::v5::{Packet, PubAckReason};
-    use rumqttc::v5::{Client, Event, MqttOptions};
+    use rumqttc::v5::{Client, Event};
     let fail = |message: String| ReplayError::Mqtt {
         url: url.to_string(),
         message,
     };
     let total = ops.len();
-    let (host, port) = crate::service::parse_mqtt_url(url).map_err(|e| fail(e.to_string()))?;
     let id = format!(
         "doorwatch-replay-{}-{}",
         std::process::id(),
         crate::time::now_ms() % 1_000_000_000
     );
-    let mut opts = MqttOptions::new(id, host, port);
+    let mut opts = auth.options(url, id).map_err(|e| fail(e.to_string()))?;
     opts.set_keep_alive(Duration::from_secs(30))
         .set_max_packet_size(Some(1 << 30))
         .set_outgoing_inflight_upper_limit(cfg.concurrency.min(u16::MAX as usize) as u16);
@@ -538,7 +547,7 @@ fn mqtt(
         match conn.recv_timeout(Duration::from_secs(10)) {
             Ok(Ok(Event::Incoming(Packet::ConnAck(_)))) => break,
             Ok(Ok(_)) => {}
-            Ok(Err(e)) => return Err(fail(format!("cannot connect: {e}"))),
+            Ok(Err(e)) => return Err(fail(crate::mqtt_connect::describe(&e))),
             Err(_) => return Err(fail("no CONNACK within 10 s".into())),
         }
     }

@@ -26,6 +26,7 @@ pub const API_ROUTES: &[(&str, &str)] = &[
     ("POST", "/alarms/{alarm_id}/close"),
     ("GET", "/export/labelled"),
     ("GET", "/openapi.json"),
+    ("GET", "/rejected"),
 ];
 
 /// The handler of one entry of [`API_ROUTES`].
@@ -44,6 +45,7 @@ pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>
         ("POST", "/alarms/{alarm_id}/close") => post(maintain::close),
         ("GET", "/export/labelled") => get(maintain::export_labelled),
         ("GET", "/openapi.json") => get(api::openapi),
+        ("GET", "/rejected") => get(api::rejected),
         _ => return None,
     })
 }

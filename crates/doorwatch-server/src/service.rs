@@ -54,13 +54,16 @@ pub enum ServerError {
     },
 }
 
-/// MQTT ingestion settings.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+/// MQTT ingestion settings. The password is never serialised and never shown by `Debug`.
+#[derive(Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MqttConfig {
-    /// Broker, `mqtt://HOST[:PORT]` (port 1883 by default). Plain TCP only.
+    /// Broker, `mqtt://HOST[:PORT]` (port 1883 by default) or `mqtts://HOST[:PORT]`
+    /// (TLS with rustls, port 8883 by default).
     pub url: String,
     /// Topic filter subscribed to, default `doorwatch/+/operations` (one topic per door).
+    /// It has exactly one `+` level: the topic level it matches is the door id, and a
+    /// payload whose `door_id` differs is rejected (dead letter).
     pub topic: String,
     /// MQTT v5 shared-subscription group: subscribe to `$share/GROUP/TOPIC` so that the
     /// broker splits the stream between every instance of the group. Default none.
@@ -69,6 +72,38 @@ pub struct MqttConfig {
     /// persistent (clean start off, 1 day expiry): messages published while the service
     /// is down are delivered when it comes back.
     pub client_id: Option<String>,
+    /// User name of the MQTT login.
+    pub username: Option<String>,
+    /// Password of the MQTT login (from a file or the environment, never the command line).
+    #[serde(skip_serializing)]
+    pub password: Option<String>,
+    /// PEM file of the CA certificates of the broker (`mqtts://`); default the system's.
+    pub ca_file: Option<PathBuf>,
+    /// PEM file of a client certificate (chain), if the broker requires one.
+    pub cert_file: Option<PathBuf>,
+    /// PEM file of the client certificate's private key.
+    pub key_file: Option<PathBuf>,
+    /// The most messages in flight (received, not yet acknowledged): the MQTT v5
+    /// receive-maximum sent to the broker and the number of messages parsed and
+    /// diagnosed at once. Default [`MqttConfig::DEFAULT_INFLIGHT`].
+    pub max_inflight: u16,
+}
+
+impl std::fmt::Debug for MqttConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MqttConfig")
+            .field("url", &self.url)
+            .field("topic", &self.topic)
+            .field("share_group", &self.share_group)
+            .field("client_id", &self.client_id)
+            .field("username", &self.username)
+            .field("password", &self.password.as_ref().map(|_| "<redacted>"))
+            .field("ca_file", &self.ca_file)
+            .field("cert_file", &self.cert_file)
+            .field("key_file", &self.key_file)
+            .field("max_inflight", &self.max_inflight)
+            .finish()
+    }
 }
 
 impl Default for MqttConfig {
@@ -78,11 +113,41 @@ impl Default for MqttConfig {
             topic: "doorwatch/+/operations".into(),
             share_group: None,
             client_id: None,
+            username: None,
+            password: None,
+            ca_file: None,
+            cert_file: None,
+            key_file: None,
+            max_inflight: MqttConfig::DEFAULT_INFLIGHT,
         }
     }
 }
 
 impl MqttConfig {
+    /// Default [`MqttConfig::max_inflight`].
+    pub const DEFAULT_INFLIGHT: u16 = 16;
+
+    /// The login and TLS settings.
+    pub fn auth(&self) -> crate::mqtt_connect::MqttAuth {
+        crate::mqtt_connect::MqttAuth {
+            username: self.username.clone(),
+            password: self.password.clone(),
+            ca_file: self.ca_file.clone(),
+            cert_file: self.cert_file.clone(),
+            key_file: self.key_file.clone(),
+        }
+    }
+
+    /// The index of the topic level that holds the door id (the filter's `+`).
+    pub fn door_level(&self) -> Option<usize> {
+        self.topic.split('/').position(|l| l == "+")
+    }
+
+    /// The door id a received topic names (the level the filter's `+` matched).
+    pub fn door_of<'t>(&self, topic: &'t str) -> Option<&'t str> {
+        topic.split('/').nth(self.door_level()?)
+    }
+
     /// Host and port of [`MqttConfig::url`].
     pub fn host_port(&self) -> Result<(String, u16), ServerError> {
         parse_mqtt_url(&self.url)
@@ -120,6 +185,30 @@ impl MqttConfig {
                 );
             }
         }
+        if self.topic.split('/').filter(|l| *l == "+").count() != 1 {
+            return bad(
+                "mqtt.topic",
+                format!(
+                    "`{}` must have exactly one `+` level: the door id (e.g. doorwatch/+/operations)",
+                    self.topic
+                ),
+            );
+        }
+        if !(1..=1024).contains(&self.max_inflight) {
+            return bad(
+                "mqtt.max_inflight",
+                format!("{} is outside 1–1024", self.max_inflight),
+            );
+        }
+        let addr =
+            crate::mqtt_connect::parse_broker_url(&self.url).map_err(|e| ServerError::Config {
+                field: "mqtt.url",
+                message: e.to_string(),
+            })?;
+        self.auth().check(&addr).map_err(|e| ServerError::Config {
+            field: "mqtt",
+            message: e.to_string(),
+        })?;
         if let Some(g) = &self.share_group
             && (g.is_empty() || g.contains(['/', '+', '#']))
         {
@@ -137,37 +226,15 @@ impl MqttConfig {
     }
 }
 
-/// Parses `mqtt://HOST[:PORT]` (also `tcp://`).
+/// Parses `mqtt://HOST[:PORT]` (also `tcp://`) or `mqtts://HOST[:PORT]` into host and
+/// port (see [`crate::mqtt_connect::parse_broker_url`]).
 pub fn parse_mqtt_url(url: &str) -> Result<(String, u16), ServerError> {
-    let bad = |message: String| ServerError::Config {
-        field: "mqtt.url",
-        message,
-    };
-    let rest = url
-        .strip_prefix("mqtt://")
-        .or_else(|| url.strip_prefix("tcp://"))
-        .ok_or_else(|| {
-            bad(format!(
-                "`{url}`: expected mqtt://HOST[:PORT] (TLS, mqtts://, is not built in)"
-            ))
-        })?;
-    let rest = rest.trim_end_matches('/');
-    let (host, port) = match rest.rsplit_once(':') {
-        Some((h, p)) if !h.ends_with(']') || h.starts_with('[') => {
-            let port = p
-                .parse::<u16>()
-                .map_err(|_| bad(format!("`{url}`: port `{p}` is not a number 1–65535")))?;
-            (
-                h.trim_start_matches('[').trim_end_matches(']').to_string(),
-                port,
-            )
-        }
-        _ => (rest.to_string(), 1883),
-    };
-    if host.is_empty() || host.contains(['/', '?', '@']) || port == 0 {
-        return Err(bad(format!("`{url}`: expected mqtt://HOST[:PORT]")));
-    }
-    Ok((host, port))
+    crate::mqtt_connect::parse_broker_url(url)
+        .map(|a| (a.host, a.port))
+        .map_err(|e| ServerError::Config {
+            field: "mqtt.url",
+            message: e.to_string(),
+        })
 }
 
 /// Settings of the service. Defaults: `doorwatch.sqlite`, `127.0.0.1:8080`, results
@@ -355,6 +422,27 @@ pub enum IngestError {
     /// The diagnoser panicked (a bug; nothing was stored).
     #[error("internal error: {0}")]
     Internal(String),
+    /// The payload's `door_id` is not the door its MQTT topic names (nothing was stored).
+    #[error("the payload's door_id `{door_id}` is not the door of its topic, `{topic_door}`")]
+    DoorMismatch {
+        /// The door the topic names (escaped).
+        topic_door: String,
+        /// The payload's door id.
+        door_id: String,
+    },
+}
+
+impl IngestError {
+    /// Machine-readable code (as in the API's errors and the dead letters).
+    pub fn code(&self) -> &'static str {
+        match self {
+            IngestError::Payload(p) => p.code(),
+            IngestError::Store(StoreError::Conflict { .. }) => "conflict",
+            IngestError::Store(_) => "store_error",
+            IngestError::Internal(_) => "internal",
+            IngestError::DoorMismatch { .. } => "door_mismatch",
+        }
+    }
 }
 
 /// The answer to an accepted operation: its diagnosis and where it is stored.
@@ -448,18 +536,38 @@ impl Service {
         body: axum::body::Bytes,
         origin: Origin,
     ) -> Result<Ingested, IngestError> {
+        self.ingest_for(body, origin, None).await
+    }
+
+    /// [`Service::ingest`] of an operation that must belong to `door` (the door its
+    /// MQTT topic names): another `door_id` is refused before diagnosis
+    /// ([`IngestError::DoorMismatch`]).
+    pub async fn ingest_for(
+        self: &Arc<Self>,
+        body: axum::body::Bytes,
+        origin: Origin,
+        door: Option<String>,
+    ) -> Result<Ingested, IngestError> {
         let limits = self.config.payload_limits();
         let engine = self.engine.clone();
         let parsed =
-            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), PayloadError> {
+            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), IngestError> {
                 let op = parse_operation(&body, &limits)?;
+                if let Some(d) = door
+                    && d != op.door_id
+                {
+                    return Err(IngestError::DoorMismatch {
+                        topic_door: crate::logsafe::log_safe(&d).into_owned(),
+                        door_id: op.door_id,
+                    });
+                }
                 let j = engine.judge(&op);
                 Ok((op, j))
             })
             .await;
         let (op, judgement) = match parsed {
             Ok(Ok(x)) => x,
-            Ok(Err(e)) => return Err(e.into()),
+            Ok(Err(e)) => return Err(e),
             Err(join) => {
                 // The panic text (which may name source files) goes to the log only.
                 tracing::error!(

@@ -26,6 +26,9 @@ Examples:
   doorwatch serve --model MODEL.json --db /var/lib/doorwatch/history.sqlite
       --listen 0.0.0.0:8080 --mqtt mqtt://broker:1883 --mqtt-share doorwatch --keep-samples
 
+  DOORWATCH_MQTT_PASSWORD=... doorwatch serve --model MODEL.json
+      --mqtt mqtts://broker:8883 --mqtt-ca ca.pem --mqtt-user doorwatch
+
 Then open http://127.0.0.1:8080/ (dashboard) or /api/v1/openapi.json (API).";
 
 /// Arguments of `doorwatch serve`.
@@ -46,11 +49,13 @@ pub struct Args {
     /// printed on the first line of stdout).
     #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:8080")]
     pub listen: String,
-    /// Also take operations from this MQTT broker, mqtt://HOST[:PORT] (default port
-    /// 1883; plain TCP). Messages are acknowledged (QoS 1) only after their commit.
+    /// Also take operations from this MQTT broker, mqtt://HOST[:PORT] (plain TCP,
+    /// default port 1883) or mqtts://HOST[:PORT] (TLS, default port 8883). Messages are
+    /// acknowledged (QoS 1) only after their commit (or their dead letter's).
     #[arg(long, value_name = "URL")]
     pub mqtt: Option<String>,
-    /// MQTT topic filter to subscribe to; the payload is the POST body.
+    /// MQTT topic filter to subscribe to; the payload is the POST body. Exactly one `+`
+    /// level: it is the door id, and a payload with another door_id is refused.
     #[arg(
         long,
         value_name = "FILTER",
@@ -66,6 +71,28 @@ pub struct Args {
     /// while this service is down are delivered when it is back). Default: a fresh id.
     #[arg(long, value_name = "ID", requires = "mqtt")]
     pub mqtt_client_id: Option<String>,
+    /// MQTT login user name. The password comes from --mqtt-password-file or the
+    /// environment variable DOORWATCH_MQTT_PASSWORD, never from the command line.
+    #[arg(long, value_name = "NAME", requires = "mqtt")]
+    pub mqtt_user: Option<String>,
+    /// File whose first line is the MQTT password (needs --mqtt-user).
+    #[arg(long, value_name = "FILE", requires = "mqtt_user")]
+    pub mqtt_password_file: Option<PathBuf>,
+    /// PEM file of the CA certificates that sign the broker's certificate (mqtts://);
+    /// default: the system's roots.
+    #[arg(long, value_name = "FILE", requires = "mqtt")]
+    pub mqtt_ca: Option<PathBuf>,
+    /// PEM client certificate (chain) for brokers that require one (mqtts://; with
+    /// --mqtt-key).
+    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_key")]
+    pub mqtt_cert: Option<PathBuf>,
+    /// PEM private key of --mqtt-cert.
+    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_cert")]
+    pub mqtt_key: Option<PathBuf>,
+    /// The most MQTT messages in flight (received, not yet acknowledged): the MQTT v5
+    /// receive-maximum and the number handled at once (1–1024).
+    #[arg(long, value_name = "N", default_value_t = MqttConfig::DEFAULT_INFLIGHT, requires = "mqtt")]
+    pub mqtt_inflight: u16,
     /// Store each operation's raw samples too (about 190 kB per operation of two 3 s
     /// strokes at 1 ms), for the current and speed traces of the dashboard and for
     /// re-diagnosis. Default: results only.
@@ -144,6 +171,30 @@ fn load_model(path: &Path) -> anyhow::Result<Arc<DoorModel>> {
     Ok(Arc::new(model))
 }
 
+/// The environment variable that may hold the MQTT password.
+pub const MQTT_PASSWORD_ENV: &str = "DOORWATCH_MQTT_PASSWORD";
+
+/// The MQTT password: from `file` (its first line), else from [`MQTT_PASSWORD_ENV`];
+/// none without a user name. Shared with `replay`.
+pub fn mqtt_password(has_user: bool, file: Option<&Path>) -> anyhow::Result<Option<String>> {
+    if let Some(f) = file {
+        return Ok(Some(doorwatch_server::mqtt_connect::read_password_file(f)?));
+    }
+    if !has_user {
+        return Ok(None);
+    }
+    match std::env::var(MQTT_PASSWORD_ENV) {
+        Ok(p) if !p.is_empty() => {
+            anyhow::ensure!(
+                p.len() <= doorwatch_server::mqtt_connect::MAX_PASSWORD_BYTES,
+                "{MQTT_PASSWORD_ENV} is longer than 4096 bytes"
+            );
+            Ok(Some(p))
+        }
+        _ => Ok(None),
+    }
+}
+
 /// Runs `doorwatch serve`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (engine, model): (Engine, String) = if args.fake_diagnoser {
@@ -190,12 +241,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_body_bytes: args.max_body,
         max_samples_per_stroke: args.max_samples,
         max_batch: args.max_batch,
-        mqtt: args.mqtt.as_ref().map(|url| MqttConfig {
-            url: url.clone(),
-            topic: args.mqtt_topic.clone(),
-            share_group: args.mqtt_share.clone(),
-            client_id: args.mqtt_client_id.clone(),
-        }),
+        mqtt: match &args.mqtt {
+            Some(url) => Some(MqttConfig {
+                url: url.clone(),
+                topic: args.mqtt_topic.clone(),
+                share_group: args.mqtt_share.clone(),
+                client_id: args.mqtt_client_id.clone(),
+                username: args.mqtt_user.clone(),
+                password: mqtt_password(
+                    args.mqtt_user.is_some(),
+                    args.mqtt_password_file.as_deref(),
+                )?,
+                ca_file: args.mqtt_ca.clone(),
+                cert_file: args.mqtt_cert.clone(),
+                key_file: args.mqtt_key.clone(),
+                max_inflight: args.mqtt_inflight,
+            }),
+            None => None,
+        },
         model: model.clone(),
     };
     config.check()?;
@@ -227,9 +290,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(m) = &config.mqtt {
         let _ = writeln!(
             out,
-            "  MQTT       {} subscribed to {} (QoS 1)",
+            "  MQTT       {} subscribed to {} (QoS 1, at most {} in flight{})",
             m.url,
-            m.subscription()
+            m.subscription(),
+            m.max_inflight,
+            match &m.username {
+                Some(u) => format!(", user {u}"),
+                None => String::new(),
+            }
         );
     }
     let _ = writeln!(out, "  model      {model}");

@@ -15,6 +15,7 @@
 //! - `write`: one batch as one SQLite transaction (operation, samples, door summary);
 //! - `book`: the writer's cache of door states and active alarms ([`PerDoor`] judges);
 //! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
+//! - [`rejected`]: dead letters (refused messages, bounded; writes and reads);
 //! - [`export`]: closed alarms' operations as a labelled training set;
 //! - `queries`: the read pool and the queries;
 //! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
@@ -30,6 +31,7 @@ mod events;
 pub mod export;
 pub mod fingerprint;
 mod queries;
+pub mod rejected;
 pub mod schema;
 pub mod views;
 mod write;
@@ -39,6 +41,7 @@ pub use book::PerDoor;
 pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
+pub use rejected::{NewRejected, RejectedRecord};
 pub use schema::{MIGRATIONS, migrate};
 pub use views::{
     AlarmQuery, AlarmRecord, AlarmSeverity, Change, Counts, DoorSummary, EventRecord,
@@ -135,6 +138,12 @@ impl Store {
             note,
             by,
         })
+    }
+
+    /// Queues a dead letter (a refused message; see [`rejected`]). The receiver resolves
+    /// after its commit: only then may the message be acknowledged.
+    pub fn submit_rejected(&self, r: NewRejected) -> Answer {
+        self.writer.submit(writer::Work::Rejected(r))
     }
 
     /// Stops accepting writes, lets the writer finish what is queued, and waits for it.

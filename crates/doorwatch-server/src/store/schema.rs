@@ -11,6 +11,8 @@ use std::path::Path;
 pub const MIGRATIONS: &[&str] = &[
     include_str!("migrations/0001_init.sql"),
     include_str!("migrations/0002_door_state.sql"),
+    // 0003_tokens.sql (API tokens, the lead's part of issue 16) goes here, before 0004.
+    include_str!("migrations/0004_rejected.sql"),
 ];
 
 /// How long a connection waits for a lock before it gives up.

@@ -98,6 +98,7 @@ fn write_all(
                 r
             }
             Work::Event(ev) => super::events::write_event(&tx, path, ev, now, book)?,
+            Work::Rejected(r) => super::rejected::write_rejected(&tx, path, r, now)?,
             Work::Alarm {
                 alarm_id,
                 action,

@@ -8,6 +8,7 @@
 //! ([`super::write::write_batch`] for SQLite).
 
 use super::error::{BatchError, StoreError};
+use super::rejected::NewRejected;
 use super::views::{AlarmRecord, EventRecord, NewEvent, Origin, Written};
 use super::write::BatchResult;
 use doorwatch::Operation;
@@ -47,6 +48,8 @@ pub(crate) enum Work {
         note: Option<String>,
         by: Option<String>,
     },
+    /// Store a dead letter.
+    Rejected(NewRejected),
 }
 
 /// The answer to one write.
@@ -58,6 +61,8 @@ pub enum Reply {
     Event(EventRecord),
     /// An alarm after the change.
     Alarm(Box<AlarmRecord>),
+    /// A dead letter stored, with its `rejected_id`.
+    Rejected(i64),
 }
 
 /// One queued write and where to send the answer.

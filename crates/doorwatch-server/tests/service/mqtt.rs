@@ -113,6 +113,7 @@ fn a_shared_subscription_splits_the_stream_between_two_services() {
         target: Target::Mqtt {
             url: broker.url.clone(),
             topic: "doorwatch/{door}/operations".into(),
+            auth: Default::default(),
         },
         rate: 0.0,
         concurrency: 4,
