@@ -11,4 +11,5 @@ mod doors;
 mod fuzz;
 mod learn;
 mod mqtt;
+mod mqtt_secure;
 mod openapi;

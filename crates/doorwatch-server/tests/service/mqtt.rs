@@ -91,6 +91,109 @@ fn operations_over_mqtt_are_stored_and_bad_payloads_are_acknowledged_not_stored(
     let rows = ops.json.as_array().expect("rows");
     assert!(rows.iter().all(|r| r["source"] == "mqtt"));
     assert_eq!(rows.iter().filter(|r| r["verdict"] == "fault").count(), 1);
+    // The two refused messages are dead letters, newest first.
+    let dead = get(&format!("{}/api/v1/rejected", s.url));
+    assert_eq!(dead.status, 200, "{}", dead.text);
+    let dead = dead.json.as_array().expect("rows").clone();
+    let codes: Vec<&str> = dead.iter().filter_map(|r| r["code"].as_str()).collect();
+    assert_eq!(codes, ["invalid", "bad_json"], "{dead:?}");
+    assert_eq!(dead[1]["payload_head"], "{not json");
+    assert_eq!(dead[1]["payload_bytes"], 9);
+    assert_eq!(dead[1]["door_id"], serde_json::Value::Null);
+    assert_eq!(
+        dead[0]["door_id"], "T05-D2",
+        "read from the invalid payload"
+    );
+    assert_eq!(dead[0]["topic"], "doorwatch/T05-D2/operations");
+    assert_eq!(count(&s.db(), "rejected"), 2);
+}
+
+#[test]
+fn a_payload_for_another_door_than_its_topic_is_a_counted_dead_letter() {
+    let broker = Broker::start();
+    let s = mqtt_server("mqtt-forged", &broker, None);
+    let forged = operation("T01-D1", "f1", 80, 0.8);
+    let mut newline = operation("T01-D1", "f2", 80, 0.8);
+    newline.door_id = "T01\nINFO forged".into();
+    let honest = operation("T09-D9", "h1", 80, 0.8);
+    publish_raw(
+        &broker,
+        &[
+            // T01-D1's operation sent on T09-D9's topic: refused.
+            ("doorwatch/T09-D9/operations".into(), body(&forged)),
+            ("doorwatch/T09-D9/operations".into(), body(&newline)),
+            ("doorwatch/T09-D9/operations".into(), body(&honest)),
+        ],
+    );
+    wait_until(20.0, "3 MQTT acknowledgements", || {
+        health(&s)["counters"]["mqtt_acked"] == 3
+    });
+    let h = health(&s);
+    assert_eq!(h["counters"]["rejected_mqtt"], 2, "{h}");
+    assert_eq!(h["counters"]["stored"], 1, "{h}");
+    let ids: Vec<(String, String)> = {
+        let c = rusqlite::Connection::open(s.db()).expect("db");
+        let mut st = c
+            .prepare("SELECT door_id, operation_id FROM operations")
+            .expect("sql");
+        st.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .expect("query")
+            .map(|r| r.expect("row"))
+            .collect()
+    };
+    assert_eq!(ids, [("T09-D9".to_string(), "h1".to_string())]);
+    assert_eq!(
+        get(&format!("{}/api/v1/doors/T01-D1", s.url)).status,
+        404,
+        "the forged door got nothing"
+    );
+    let dead = get(&format!("{}/api/v1/rejected?limit=10", s.url)).json;
+    let dead = dead.as_array().expect("rows");
+    assert_eq!(dead.len(), 2, "{dead:?}");
+    let mismatch = &dead[1];
+    assert_eq!(mismatch["code"], "door_mismatch");
+    assert_eq!(mismatch["topic_door"], "T09-D9");
+    assert_eq!(mismatch["door_id"], "T01-D1");
+    assert_eq!(mismatch["origin"], "mqtt");
+    assert_eq!(
+        mismatch["payload_bytes"].as_u64(),
+        Some(body(&forged).len() as u64)
+    );
+    assert_eq!(mismatch["payload_head"].as_str().map(str::len), Some(1024));
+    // The id with a newline is refused by the id rules, and stored escaped.
+    assert_eq!(dead[0]["code"], "invalid");
+    assert_eq!(dead[0]["door_id"], "T01\\nINFO forged");
+    // Paging: after the newest, only the older one.
+    let newest = dead[0]["rejected_id"].as_i64().expect("id");
+    let page = get(&format!("{}/api/v1/rejected?after={newest}", s.url)).json;
+    assert_eq!(page.as_array().map(Vec::len), Some(1));
+    assert_eq!(page[0]["rejected_id"], mismatch["rejected_id"]);
+    for bad in ["?limit=0", "?limit=1001", "?after=x", "?before=1"] {
+        let a = get(&format!("{}/api/v1/rejected{bad}", s.url));
+        assert_eq!(a.status, 400, "{bad}: {}", a.text);
+    }
+}
+
+#[test]
+fn a_topic_filter_needs_exactly_one_door_level() {
+    for (topic, ok) in [
+        ("doorwatch/+/operations", true),
+        ("fleet/+/doorwatch/#", true),
+        ("doorwatch/operations", false),
+        ("doorwatch/+/+/operations", false),
+        ("doorwatch/#", false),
+    ] {
+        let c = MqttConfig {
+            topic: topic.into(),
+            ..MqttConfig::default()
+        };
+        assert_eq!(c.check().is_ok(), ok, "{topic}: {:?}", c.check().err());
+    }
+    let c = MqttConfig {
+        topic: "fleet/+/doorwatch/#".into(),
+        ..MqttConfig::default()
+    };
+    assert_eq!(c.door_of("fleet/T01-D2/doorwatch/x/y"), Some("T01-D2"));
 }
 
 #[test]

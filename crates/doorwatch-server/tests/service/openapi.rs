@@ -381,6 +381,9 @@ fn every_answer_of_the_service_matches_the_description() {
         "/operations/T01-D1/none",
         None,
     );
+    for q in ["", "?limit=5&after=3", "?limit=0"] {
+        call("GET", "/rejected", &format!("/rejected{q}"), None);
+    }
     let a = get(&u("/openapi.json"));
     assert_eq!(a.json, d, "the served description is the file");
     // Every documented route was exercised.

@@ -127,13 +127,23 @@ impl TestServer {
 
     /// Starts the server again on the same database and directory.
     pub fn restart(&mut self, engine: doorwatch_server::Engine) {
+        self.restart_with(engine, |_| {});
+    }
+
+    /// [`TestServer::restart`] with settings changed by `tweak`.
+    pub fn restart_with(
+        &mut self,
+        engine: doorwatch_server::Engine,
+        tweak: impl FnOnce(&mut ServiceConfig),
+    ) {
         self.stop();
-        let cfg = ServiceConfig {
+        let mut cfg = ServiceConfig {
             db: self.db(),
             listen: "127.0.0.1:0".into(),
             model: "restarted".into(),
             ..ServiceConfig::default()
         };
+        tweak(&mut cfg);
         let server = Server::start(cfg, engine).expect("restart server");
         self.url = server.url();
         self.server = Some(server);
@@ -252,6 +262,16 @@ pub struct Broker {
 
 impl Broker {
     pub fn start() -> Broker {
+        Self::start_custom("mqtt", |port, _| {
+            format!(
+                "listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\nmax_inflight_messages 20\n"
+            )
+        })
+    }
+
+    /// A broker whose configuration `conf(port, dir)` writes (files it names may be put
+    /// in `dir`); `scheme` (`mqtt`, `mqtts`) makes [`Broker::url`].
+    pub fn start_custom(scheme: &str, conf_text: impl FnOnce(u16, &Path) -> String) -> Broker {
         let exe = ["/usr/sbin/mosquitto", "/usr/bin/mosquitto"]
             .into_iter()
             .find(|p| Path::new(p).exists())
@@ -260,13 +280,13 @@ impl Broker {
             });
         let dir = TempDir::new("mosquitto");
         let port = free_port();
-        let conf = dir.join("mosquitto.conf");
-        std::fs::write(&conf, format!("listener {port} 127.0.0.1\nallow_anonymous true\npersistence false\nmax_inflight_messages 20\n"))
-            .expect("write mosquitto.conf");
+        let conf_path = dir.join("mosquitto.conf");
+        let text = conf_text(port, dir.path());
+        std::fs::write(&conf_path, text).expect("write mosquitto.conf");
         let log = std::fs::File::create(dir.join("mosquitto.log")).expect("log");
         let child = std::process::Command::new(exe)
             .arg("-c")
-            .arg(&conf)
+            .arg(&conf_path)
             .stdout(log.try_clone().expect("log"))
             .stderr(log)
             .spawn()
@@ -281,10 +301,26 @@ impl Broker {
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
         Broker {
-            url: format!("mqtt://127.0.0.1:{port}"),
+            url: format!("{scheme}://127.0.0.1:{port}"),
             child,
             _dir: dir,
         }
+    }
+}
+
+impl Broker {
+    /// The broker's port.
+    pub fn port(&self) -> u16 {
+        self.url
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .expect("port")
+    }
+
+    /// What the broker logged so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self._dir.join("mosquitto.log")).unwrap_or_default()
     }
 }
 
