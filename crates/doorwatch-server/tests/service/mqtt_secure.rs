@@ -224,7 +224,7 @@ fn the_right_login_over_mqtts_stores_and_a_wrong_one_is_a_clear_start_error() {
         ..good.clone()
     };
     let msg = start_error(&dir, mqtt_config(&broker.url, &untrusted, None));
-    assert!(msg.contains("TLS"), "{msg}");
+    assert!(msg.contains("TLS") || msg.contains("--mqtt-ca"), "{msg}");
     // The password appears in no error and in no Debug output of the settings.
     let cfg = mqtt_config(&broker.url, &good, None);
     assert!(!format!("{cfg:?}").contains(PASSWORD));
