@@ -373,7 +373,7 @@ mod tests {
             ca_file: Some("/nonexistent/ca.pem".into()),
             ..MqttAuth::default()
         };
-        let e = missing.tls_config().err().expect("missing CA file");
+        let e = missing.tls_config().expect_err("missing CA file");
         assert!(e.to_string().contains("/nonexistent/ca.pem"), "{e}");
     }
 }

@@ -189,6 +189,53 @@ fn serve_refuses_a_missing_model_and_a_busy_port_clearly() {
     doorwatch(["serve", "--fake-diagnoser", "--max-body", "lots"])
         .failure()
         .stderr_has("expected a number of bytes");
+    // MQTT security: no password on the command line; a missing password file, a
+    // filter without a door level and TLS files on plain MQTT are clear errors.
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--mqtt",
+        "mqtt://127.0.0.1:1",
+        "--mqtt-user",
+        "u",
+        "--mqtt-password",
+        "secret",
+    ])
+    .failure()
+    .stderr_has("--mqtt-password");
+    let missing = dir.join("no-password-file");
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--mqtt",
+        "mqtts://127.0.0.1:1",
+        "--mqtt-user",
+        "u",
+        "--mqtt-password-file",
+        missing.to_str().expect("utf8"),
+    ])
+    .failure()
+    .stderr_has("MQTT password file");
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--mqtt",
+        "mqtt://127.0.0.1:1",
+        "--mqtt-topic",
+        "doorwatch/operations",
+    ])
+    .failure()
+    .stderr_has("exactly one `+` level");
+    doorwatch([
+        "serve",
+        "--fake-diagnoser",
+        "--mqtt",
+        "mqtt://127.0.0.1:1",
+        "--mqtt-ca",
+        "ca.pem",
+    ])
+    .failure()
+    .stderr_has("need an mqtts:// broker URL");
 }
 
 #[test]

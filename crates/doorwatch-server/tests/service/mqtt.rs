@@ -20,6 +20,13 @@ fn mqtt_server(name: &str, broker: &Broker, share: Option<&str>) -> TestServer {
     })
 }
 
+/// The dead letter with `code` (messages are handled concurrently: in any order).
+fn by_code<'a>(dead: &'a [serde_json::Value], code: &str) -> &'a serde_json::Value {
+    dead.iter()
+        .find(|r| r["code"] == code)
+        .unwrap_or_else(|| panic!("no {code} dead letter: {dead:?}"))
+}
+
 fn health(s: &TestServer) -> serde_json::Value {
     get(&format!("{}/api/v1/health", s.url)).json
 }
@@ -95,16 +102,16 @@ fn operations_over_mqtt_are_stored_and_bad_payloads_are_acknowledged_not_stored(
     let dead = get(&format!("{}/api/v1/rejected", s.url));
     assert_eq!(dead.status, 200, "{}", dead.text);
     let dead = dead.json.as_array().expect("rows").clone();
-    let codes: Vec<&str> = dead.iter().filter_map(|r| r["code"].as_str()).collect();
-    assert_eq!(codes, ["invalid", "bad_json"], "{dead:?}");
-    assert_eq!(dead[1]["payload_head"], "{not json");
-    assert_eq!(dead[1]["payload_bytes"], 9);
-    assert_eq!(dead[1]["door_id"], serde_json::Value::Null);
+    assert_eq!(dead.len(), 2, "{dead:?}");
+    let (bad, invalid) = (by_code(&dead, "bad_json"), by_code(&dead, "invalid"));
+    assert_eq!(bad["payload_head"], "{not json");
+    assert_eq!(bad["payload_bytes"], 9);
+    assert_eq!(bad["door_id"], serde_json::Value::Null);
     assert_eq!(
-        dead[0]["door_id"], "T05-D2",
+        invalid["door_id"], "T05-D2",
         "read from the invalid payload"
     );
-    assert_eq!(dead[0]["topic"], "doorwatch/T05-D2/operations");
+    assert_eq!(invalid["topic"], "doorwatch/T05-D2/operations");
     assert_eq!(count(&s.db(), "rejected"), 2);
 }
 
@@ -150,7 +157,8 @@ fn a_payload_for_another_door_than_its_topic_is_a_counted_dead_letter() {
     let dead = get(&format!("{}/api/v1/rejected?limit=10", s.url)).json;
     let dead = dead.as_array().expect("rows");
     assert_eq!(dead.len(), 2, "{dead:?}");
-    let mismatch = &dead[1];
+    assert!(dead[0]["rejected_id"].as_i64() > dead[1]["rejected_id"].as_i64());
+    let mismatch = by_code(dead, "door_mismatch");
     assert_eq!(mismatch["code"], "door_mismatch");
     assert_eq!(mismatch["topic_door"], "T09-D9");
     assert_eq!(mismatch["door_id"], "T01-D1");
@@ -161,13 +169,12 @@ fn a_payload_for_another_door_than_its_topic_is_a_counted_dead_letter() {
     );
     assert_eq!(mismatch["payload_head"].as_str().map(str::len), Some(1024));
     // The id with a newline is refused by the id rules, and stored escaped.
-    assert_eq!(dead[0]["code"], "invalid");
-    assert_eq!(dead[0]["door_id"], "T01\\nINFO forged");
+    assert_eq!(by_code(dead, "invalid")["door_id"], "T01\\nINFO forged");
     // Paging: after the newest, only the older one.
     let newest = dead[0]["rejected_id"].as_i64().expect("id");
     let page = get(&format!("{}/api/v1/rejected?after={newest}", s.url)).json;
     assert_eq!(page.as_array().map(Vec::len), Some(1));
-    assert_eq!(page[0]["rejected_id"], mismatch["rejected_id"]);
+    assert_eq!(page[0], dead[1]);
     for bad in ["?limit=0", "?limit=1001", "?after=x", "?before=1"] {
         let a = get(&format!("{}/api/v1/rejected{bad}", s.url));
         assert_eq!(a.status, 400, "{bad}: {}", a.text);
@@ -194,6 +201,17 @@ fn a_topic_filter_needs_exactly_one_door_level() {
         ..MqttConfig::default()
     };
     assert_eq!(c.door_of("fleet/T01-D2/doorwatch/x/y"), Some("T01-D2"));
+    // The password is neither serialised nor shown.
+    let c = MqttConfig {
+        username: Some("u".into()),
+        password: Some("pw-not-shown".into()),
+        ..MqttConfig::default()
+    };
+    let text = format!("{c:?} {}", serde_json::to_string(&c).expect("json"));
+    assert!(
+        !text.contains("pw-not-shown") && text.contains("<redacted>"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -273,4 +291,68 @@ fn an_unreachable_broker_is_a_clear_start_error() {
         msg.contains(&format!("127.0.0.1:{port}")) && msg.contains("cannot connect"),
         "{msg}"
     );
+}
+
+/// Diagnoses like the fake, slowly, and records how many diagnoses ran at once.
+#[derive(Default)]
+struct Counting {
+    now: std::sync::atomic::AtomicUsize,
+    most: std::sync::atomic::AtomicUsize,
+}
+
+impl doorwatch::diagnose::Diagnoser for Counting {
+    fn diagnose(&self, op: &doorwatch::Operation) -> doorwatch::diagnose::Diagnosis {
+        use std::sync::atomic::Ordering::SeqCst;
+        let n = self.now.fetch_add(1, SeqCst) + 1;
+        self.most.fetch_max(n, SeqCst);
+        std::thread::sleep(Duration::from_millis(40));
+        self.now.fetch_sub(1, SeqCst);
+        doorwatch_server::fake::FakeDiagnoser::default().diagnose(op)
+    }
+}
+
+/// The most diagnoses at once while 12 messages are handled with `max_inflight`.
+fn most_at_once(broker: &Broker, max_inflight: u16) -> usize {
+    let counting = std::sync::Arc::new(Counting::default());
+    let s = TestServer::start_engine(
+        &format!("mqtt-inflight-{max_inflight}"),
+        |c| {
+            c.mqtt = Some(MqttConfig {
+                url: broker.url.clone(),
+                max_inflight,
+                ..MqttConfig::default()
+            })
+        },
+        counting.clone().into(),
+    );
+    let msgs: Vec<(String, Vec<u8>)> = (0..12)
+        .map(|k| {
+            let door = format!("T07-D{k}");
+            (
+                format!("doorwatch/{door}/operations"),
+                body(&operation(&door, "1", 60, 0.8)),
+            )
+        })
+        .collect();
+    publish_raw(broker, &msgs);
+    wait_until(30.0, "12 stored", || count(&s.db(), "operations") == 12);
+    counting.most.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+#[test]
+fn messages_in_flight_are_bounded_by_max_inflight() {
+    let broker = Broker::start();
+    let bounded = most_at_once(&broker, 2);
+    assert!(
+        (1..=2).contains(&bounded),
+        "{bounded} diagnoses at once with max_inflight 2"
+    );
+    // The measure can see more: with a wider window, more run at once.
+    let wide = most_at_once(&broker, 8);
+    assert!(wide > 2, "{wide} diagnoses at once with max_inflight 8");
+    let c = MqttConfig {
+        max_inflight: 0,
+        ..MqttConfig::default()
+    };
+    assert!(c.check().is_err(), "max_inflight 0 is refused");
 }

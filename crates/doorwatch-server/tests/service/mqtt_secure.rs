@@ -130,14 +130,13 @@ fn start_error(dir: &TempDir, mqtt: MqttConfig) -> String {
         mqtt: Some(mqtt),
         ..ServiceConfig::default()
     };
-    let msg = Server::start(
+    Server::start(
         cfg,
         std::sync::Arc::new(doorwatch_server::fake::FakeDiagnoser::default()),
     )
     .err()
     .expect("the start must fail")
-    .to_string();
-    msg
+    .to_string()
 }
 
 fn health(s: &TestServer) -> serde_json::Value {
@@ -214,9 +213,8 @@ fn the_right_login_over_mqtts_stores_and_a_wrong_one_is_a_clear_start_error() {
     let msg = start_error(&dir, mqtt_config(&broker.url, &anonymous, None));
     assert!(msg.contains("refused the login"), "{msg}");
     // replay with the wrong password fails too, with the same reason.
-    let e = replay(&ops, &target(&auth(&pki, "wrong")), None, &|_| {})
-        .err()
-        .expect("replay must fail");
+    let e =
+        replay(&ops, &target(&auth(&pki, "wrong")), None, &|_| {}).expect_err("replay must fail");
     assert!(e.to_string().contains("refused the login"), "{e}");
     // Without the test CA the broker's certificate is not trusted.
     let untrusted = MqttAuth {
