@@ -224,4 +224,39 @@ mod tests {
         assert_eq!(store.rejected(1, None).expect("one").len(), 1);
         assert_eq!(bounded("ééé", 5), "é…");
     }
+
+    #[test]
+    fn only_the_newest_dead_letters_are_kept() {
+        let path = temp("rejected-bound");
+        let store = Store::open(&path, false, 256, None).expect("open");
+        let extra = 7;
+        let total = MAX_REJECTED_ROWS + extra;
+        let answers: Vec<_> = (0..total)
+            .map(|k| {
+                store.submit_rejected(NewRejected::new(
+                    Origin::Mqtt,
+                    Some("doorwatch/T01-D1/operations"),
+                    Some("T01-D1"),
+                    None,
+                    "bad_json",
+                    &format!("number {k}"),
+                    b"{",
+                ))
+            })
+            .collect();
+        for a in answers {
+            a.blocking_recv().expect("answer").expect("stored");
+        }
+        let c = rusqlite::Connection::open(&path).expect("reader");
+        let (n, lo, hi): (i64, i64, i64) = c
+            .query_row(
+                "SELECT count(*), min(rejected_id), max(rejected_id) FROM rejected",
+                [],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+            )
+            .expect("count");
+        assert_eq!((n, lo, hi), (MAX_REJECTED_ROWS, extra + 1, total));
+        let newest = store.rejected(1, None).expect("newest");
+        assert_eq!(newest[0].message, format!("number {}", total - 1));
+    }
 }
