@@ -19,7 +19,10 @@ Examples:
 
   doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --rate 200 --concurrency 8
 
-  doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv";
+  doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv
+
+  DOORWATCH_MQTT_PASSWORD=... doorwatch replay data/ --mqtt mqtts://broker:8883
+      --mqtt-ca ca.pem --mqtt-user train-01";
 
 /// Arguments of `doorwatch replay`.
 #[derive(Debug, clap::Args)]
