@@ -18,6 +18,7 @@ pub mod login_page;
 pub mod logsafe;
 pub mod maintain;
 pub mod mqtt;
+pub mod mqtt_connect;
 pub mod payload;
 pub mod server;
 pub mod service;

@@ -52,6 +52,7 @@ pub const API_ROUTES: &[(&str, &str, Need)] = &[
     ("GET", "/export/labelled", Need::Scope(Scope::Read)),
     ("GET", "/tokens", Need::Scope(Scope::Admin)),
     ("GET", "/openapi.json", Need::Public),
+    ("GET", "/rejected", Need::Scope(Scope::Read)),
 ];
 
 /// The handler of one entry of [`API_ROUTES`].
@@ -71,6 +72,7 @@ pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>
         ("GET", "/export/labelled") => get(maintain::export_labelled),
         ("GET", "/tokens") => get(api::tokens),
         ("GET", "/openapi.json") => get(api::openapi),
+        ("GET", "/rejected") => get(api::rejected),
         _ => return None,
     })
 }

@@ -15,6 +15,7 @@
 //! - `write`: one batch as one SQLite transaction (operation, samples, door summary);
 //! - `book`: the writer's cache of door states and active alarms ([`PerDoor`] judges);
 //! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
+//! - [`rejected`]: dead letters (refused messages, bounded; writes and reads);
 //! - [`export`]: closed alarms' operations as a labelled training set;
 //! - [`tokens`]: API tokens (hashed secrets);
 //! - [`prune`]: retention (old operations and samples, in bounded steps);
@@ -33,6 +34,7 @@ pub mod export;
 pub mod fingerprint;
 pub mod prune;
 mod queries;
+pub mod rejected;
 pub mod schema;
 pub mod tokens;
 pub mod views;
@@ -43,6 +45,7 @@ pub use book::PerDoor;
 pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
+pub use rejected::{NewRejected, RejectedRecord};
 pub use schema::{MIGRATIONS, migrate};
 pub use tokens::{TokenRecord, Tokens};
 pub use views::{
@@ -145,6 +148,12 @@ impl Store {
     /// Queues one retention step (ordered with the writes); answers [`Reply::Pruned`].
     pub fn submit_prune(&self, p: prune::Prune) -> Answer {
         self.writer.submit(writer::Work::Prune(p))
+    }
+
+    /// Queues a dead letter (a refused message; see [`rejected`]). The receiver resolves
+    /// after its commit: only then may the message be acknowledged.
+    pub fn submit_rejected(&self, r: NewRejected) -> Answer {
+        self.writer.submit(writer::Work::Rejected(r))
     }
 
     /// Stops accepting writes, lets the writer finish what is queued, and waits for it.

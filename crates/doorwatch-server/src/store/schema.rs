@@ -12,6 +12,7 @@ pub const MIGRATIONS: &[&str] = &[
     include_str!("migrations/0001_init.sql"),
     include_str!("migrations/0002_door_state.sql"),
     include_str!("migrations/0003_tokens.sql"),
+    include_str!("migrations/0004_rejected.sql"),
 ];
 
 /// How long a connection waits for a lock before it gives up.

@@ -9,6 +9,7 @@
 //! ([`super::write::write_batch`] for SQLite).
 
 use super::error::{BatchError, StoreError};
+use super::rejected::NewRejected;
 use super::views::{AlarmRecord, EventRecord, NewEvent, Origin, Written};
 use super::write::BatchResult;
 use doorwatch::Operation;
@@ -51,6 +52,8 @@ pub(crate) enum Work {
     },
     /// Delete old rows (retention).
     Prune(super::prune::Prune),
+    /// Store a dead letter.
+    Rejected(NewRejected),
 }
 
 /// The answer to one write.
@@ -64,6 +67,8 @@ pub enum Reply {
     Alarm(Box<AlarmRecord>),
     /// What a retention step deleted.
     Pruned(super::prune::Pruned),
+    /// A dead letter stored, with its `rejected_id`.
+    Rejected(i64),
 }
 
 /// One queued write and where to send the answer.
