@@ -166,3 +166,78 @@ fn mutated_payloads_never_leave_a_partial_write() {
         "both outcomes exercised: {a} accepted, {r} refused"
     );
 }
+
+/// The real model (the rig's), with per-door state, behind the whole ingestion path:
+/// mutated copies of a real simulated operation are parsed, estimated, judged with the
+/// door's state and stored — or refused — and never panic (a diagnoser panic would be
+/// `IngestError::Internal`). `bench/fuzz/run.sh` runs the same for a stated time.
+#[test]
+fn mutated_real_operations_never_panic_the_real_model() {
+    let dir = TempDir::new("fuzz-model");
+    let cfg = ServiceConfig {
+        db: dir.join("m.sqlite"),
+        ..ServiceConfig::default()
+    };
+    let engine = doorwatch_server::Engine::PerDoor {
+        judge: doorwatch_server::store::PerDoor {
+            model: crate::doors::model(),
+            config: doorwatch::door::HistoryConfig::default(),
+        },
+        mode: doorwatch_server::HistoryMode::On,
+    };
+    let svc = Arc::new(Service::new(cfg, engine).expect("service"));
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let first = crate::doors::rig().swap_remove(0);
+    let base = String::from_utf8_lossy(&body(&first)).into_owned();
+    let id = serde_json::to_string(&first.operation_id).expect("id");
+    // bench/fuzz/run.sh sets more cases and a new seed per round; CI runs 60 of seed 0.
+    let env = |k: &str, d: u64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
+    let seed = env("DOORWATCH_FUZZ_SEED", 0);
+    let mut seed_bytes = [0u8; 32];
+    seed_bytes[..8].copy_from_slice(&seed.to_le_bytes());
+    let mut runner = proptest::test_runner::TestRunner::new_with_rng(
+        ProptestConfig {
+            cases: env("DOORWATCH_FUZZ_CASES", 60) as u32,
+            ..ProptestConfig::default()
+        },
+        proptest::test_runner::TestRng::from_seed(
+            proptest::test_runner::RngAlgorithm::ChaCha,
+            &seed_bytes,
+        ),
+    );
+    let strategy = (proptest::collection::vec(mutation(), 0..6), 0u32..100_000);
+    let (accepted, refused) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
+    runner
+        .run(&strategy, |(muts, salt)| {
+            let text = base.replacen(&id, &format!("\"m{salt}\""), 1);
+            let b = apply(text.into_bytes(), &muts);
+            match rt.block_on(svc.ingest(axum::body::Bytes::from(b), Origin::Http)) {
+                Ok(_) => accepted.set(accepted.get() + 1),
+                Err(IngestError::Payload(_) | IngestError::Store(_)) => {
+                    refused.set(refused.get() + 1)
+                }
+                Err(e) => {
+                    return Err(proptest::test_runner::TestCaseError::fail(format!(
+                        "unexpected {e}"
+                    )));
+                }
+            }
+            Ok(())
+        })
+        .expect("property");
+    assert!(accepted.get() > 0, "some mutated operations are accepted");
+    println!(
+        "fuzz seed {seed}: {} accepted, {} refused, no panic",
+        accepted.get(),
+        refused.get()
+    );
+}
