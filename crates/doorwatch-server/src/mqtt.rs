@@ -48,7 +48,7 @@ pub async fn run(
             crate::time::now_ms() % 1_000_000_000
         )
     });
-    let mut opts = match cfg.auth().options(&cfg.url, client_id.clone()) {
+    let mut opts = match cfg.auth.options(&cfg.url, client_id.clone()) {
         Ok(o) => o,
         Err(e) => {
             let _ = ready.send(Err(fail(e.to_string())));

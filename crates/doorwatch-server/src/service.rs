@@ -56,7 +56,7 @@ pub enum ServerError {
 }
 
 /// MQTT ingestion settings. The password is never serialised and never shown by `Debug`.
-#[derive(Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MqttConfig {
     /// Broker, `mqtt://HOST[:PORT]` (port 1883 by default) or `mqtts://HOST[:PORT]`
@@ -73,38 +73,12 @@ pub struct MqttConfig {
     /// persistent (clean start off, 1 day expiry): messages published while the service
     /// is down are delivered when it comes back.
     pub client_id: Option<String>,
-    /// User name of the MQTT login.
-    pub username: Option<String>,
-    /// Password of the MQTT login (from a file or the environment, never the command line).
-    #[serde(skip_serializing)]
-    pub password: Option<String>,
-    /// PEM file of the CA certificates of the broker (`mqtts://`); default the system's.
-    pub ca_file: Option<PathBuf>,
-    /// PEM file of a client certificate (chain), if the broker requires one.
-    pub cert_file: Option<PathBuf>,
-    /// PEM file of the client certificate's private key.
-    pub key_file: Option<PathBuf>,
+    /// The login and TLS settings (the password is never serialised nor shown).
+    pub auth: crate::mqtt_connect::MqttAuth,
     /// The most messages in flight (received, not yet acknowledged): the MQTT v5
     /// receive-maximum sent to the broker and the number of messages parsed and
     /// diagnosed at once. Default [`MqttConfig::DEFAULT_INFLIGHT`].
     pub max_inflight: u16,
-}
-
-impl std::fmt::Debug for MqttConfig {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MqttConfig")
-            .field("url", &self.url)
-            .field("topic", &self.topic)
-            .field("share_group", &self.share_group)
-            .field("client_id", &self.client_id)
-            .field("username", &self.username)
-            .field("password", &self.password.as_ref().map(|_| "<redacted>"))
-            .field("ca_file", &self.ca_file)
-            .field("cert_file", &self.cert_file)
-            .field("key_file", &self.key_file)
-            .field("max_inflight", &self.max_inflight)
-            .finish()
-    }
 }
 
 impl Default for MqttConfig {
@@ -114,11 +88,7 @@ impl Default for MqttConfig {
             topic: "doorwatch/+/operations".into(),
             share_group: None,
             client_id: None,
-            username: None,
-            password: None,
-            ca_file: None,
-            cert_file: None,
-            key_file: None,
+            auth: crate::mqtt_connect::MqttAuth::default(),
             max_inflight: MqttConfig::DEFAULT_INFLIGHT,
         }
     }
@@ -127,17 +97,6 @@ impl Default for MqttConfig {
 impl MqttConfig {
     /// Default [`MqttConfig::max_inflight`].
     pub const DEFAULT_INFLIGHT: u16 = 16;
-
-    /// The login and TLS settings.
-    pub fn auth(&self) -> crate::mqtt_connect::MqttAuth {
-        crate::mqtt_connect::MqttAuth {
-            username: self.username.clone(),
-            password: self.password.clone(),
-            ca_file: self.ca_file.clone(),
-            cert_file: self.cert_file.clone(),
-            key_file: self.key_file.clone(),
-        }
-    }
 
     /// The index of the topic level that holds the door id (the filter's `+`).
     pub fn door_level(&self) -> Option<usize> {
@@ -206,7 +165,7 @@ impl MqttConfig {
                 field: "mqtt.url",
                 message: e.to_string(),
             })?;
-        self.auth().check(&addr).map_err(|e| ServerError::Config {
+        self.auth.check(&addr).map_err(|e| ServerError::Config {
             field: "mqtt",
             message: e.to_string(),
         })?;

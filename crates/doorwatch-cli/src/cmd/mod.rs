@@ -12,6 +12,8 @@ pub mod export;
 pub mod features;
 pub mod history;
 pub mod inspect;
+#[cfg(feature = "server")]
+pub mod mqtt_login;
 pub mod pca;
 #[cfg(feature = "server")]
 pub mod replay;

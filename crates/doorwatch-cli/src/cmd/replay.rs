@@ -50,21 +50,9 @@ pub struct Args {
         requires = "mqtt"
     )]
     pub topic: String,
-    /// MQTT login user name (password: --mqtt-password-file or DOORWATCH_MQTT_PASSWORD).
-    #[arg(long, value_name = "NAME", requires = "mqtt")]
-    pub mqtt_user: Option<String>,
-    /// File whose first line is the MQTT password.
-    #[arg(long, value_name = "FILE", requires = "mqtt_user")]
-    pub mqtt_password_file: Option<PathBuf>,
-    /// PEM CA certificates of the broker (mqtts://); default: the system's roots.
-    #[arg(long, value_name = "FILE", requires = "mqtt")]
-    pub mqtt_ca: Option<PathBuf>,
-    /// PEM client certificate (with --mqtt-key).
-    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_key")]
-    pub mqtt_cert: Option<PathBuf>,
-    /// PEM private key of --mqtt-cert.
-    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_cert")]
-    pub mqtt_key: Option<PathBuf>,
+    /// The MQTT login and TLS files.
+    #[command(flatten)]
+    pub login: super::mqtt_login::MqttLogin,
     /// Operations per second (0: as fast as the service answers). With a rate, latency
     /// is measured from each operation's scheduled send time.
     #[arg(long, value_name = "OPS_PER_S", default_value_t = 0.0)]
@@ -103,16 +91,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, Some(m)) => Target::Mqtt {
             url: m.clone(),
             topic: args.topic.clone(),
-            auth: doorwatch_server::mqtt_connect::MqttAuth {
-                username: args.mqtt_user.clone(),
-                password: super::serve::mqtt_password(
-                    args.mqtt_user.is_some(),
-                    args.mqtt_password_file.as_deref(),
-                )?,
-                ca_file: args.mqtt_ca.clone(),
-                cert_file: args.mqtt_cert.clone(),
-                key_file: args.mqtt_key.clone(),
-            },
+            auth: args.login.auth()?,
         },
         (None, None) => anyhow::bail!("give --to http://HOST:PORT or --mqtt URL"),
     };

@@ -75,24 +75,9 @@ pub struct Args {
     /// while this service is down are delivered when it is back). Default: a fresh id.
     #[arg(long, value_name = "ID", requires = "mqtt")]
     pub mqtt_client_id: Option<String>,
-    /// MQTT login user name. The password comes from --mqtt-password-file or the
-    /// environment variable DOORWATCH_MQTT_PASSWORD, never from the command line.
-    #[arg(long, value_name = "NAME", requires = "mqtt")]
-    pub mqtt_user: Option<String>,
-    /// File whose first line is the MQTT password (needs --mqtt-user).
-    #[arg(long, value_name = "FILE", requires = "mqtt_user")]
-    pub mqtt_password_file: Option<PathBuf>,
-    /// PEM file of the CA certificates that sign the broker's certificate (mqtts://);
-    /// default: the system's roots.
-    #[arg(long, value_name = "FILE", requires = "mqtt")]
-    pub mqtt_ca: Option<PathBuf>,
-    /// PEM client certificate (chain) for brokers that require one (mqtts://; with
-    /// --mqtt-key).
-    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_key")]
-    pub mqtt_cert: Option<PathBuf>,
-    /// PEM private key of --mqtt-cert.
-    #[arg(long, value_name = "FILE", requires = "mqtt", requires = "mqtt_cert")]
-    pub mqtt_key: Option<PathBuf>,
+    /// The MQTT login and TLS files.
+    #[command(flatten)]
+    pub login: super::mqtt_login::MqttLogin,
     /// The most MQTT messages in flight (received, not yet acknowledged): the MQTT v5
     /// receive-maximum and the number handled at once (1–1024).
     #[arg(long, value_name = "N", default_value_t = MqttConfig::DEFAULT_INFLIGHT, requires = "mqtt")]
@@ -193,30 +178,6 @@ fn load_model(path: &Path) -> anyhow::Result<Arc<DoorModel>> {
     Ok(Arc::new(model))
 }
 
-/// The environment variable that may hold the MQTT password.
-pub const MQTT_PASSWORD_ENV: &str = "DOORWATCH_MQTT_PASSWORD";
-
-/// The MQTT password: from `file` (its first line), else from [`MQTT_PASSWORD_ENV`];
-/// none without a user name. Shared with `replay`.
-pub fn mqtt_password(has_user: bool, file: Option<&Path>) -> anyhow::Result<Option<String>> {
-    if let Some(f) = file {
-        return Ok(Some(doorwatch_server::mqtt_connect::read_password_file(f)?));
-    }
-    if !has_user {
-        return Ok(None);
-    }
-    match std::env::var(MQTT_PASSWORD_ENV) {
-        Ok(p) if !p.is_empty() => {
-            anyhow::ensure!(
-                p.len() <= doorwatch_server::mqtt_connect::MAX_PASSWORD_BYTES,
-                "{MQTT_PASSWORD_ENV} is longer than 4096 bytes"
-            );
-            Ok(Some(p))
-        }
-        _ => Ok(None),
-    }
-}
-
 /// Runs `doorwatch serve`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (engine, model): (Engine, String) = if args.fake_diagnoser {
@@ -269,14 +230,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 topic: args.mqtt_topic.clone(),
                 share_group: args.mqtt_share.clone(),
                 client_id: args.mqtt_client_id.clone(),
-                username: args.mqtt_user.clone(),
-                password: mqtt_password(
-                    args.mqtt_user.is_some(),
-                    args.mqtt_password_file.as_deref(),
-                )?,
-                ca_file: args.mqtt_ca.clone(),
-                cert_file: args.mqtt_cert.clone(),
-                key_file: args.mqtt_key.clone(),
+                auth: args.login.auth()?,
                 max_inflight: args.mqtt_inflight,
             }),
             None => None,
@@ -320,7 +274,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             m.url,
             m.subscription(),
             m.max_inflight,
-            match &m.username {
+            match &m.auth.username {
                 Some(u) => format!(", user {u}"),
                 None => String::new(),
             }

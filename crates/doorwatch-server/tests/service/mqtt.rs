@@ -203,8 +203,11 @@ fn a_topic_filter_needs_exactly_one_door_level() {
     assert_eq!(c.door_of("fleet/T01-D2/doorwatch/x/y"), Some("T01-D2"));
     // The password is neither serialised nor shown.
     let c = MqttConfig {
-        username: Some("u".into()),
-        password: Some("pw-not-shown".into()),
+        auth: doorwatch_server::mqtt_connect::MqttAuth {
+            username: Some("u".into()),
+            password: Some("pw-not-shown".into()),
+            ..Default::default()
+        },
         ..MqttConfig::default()
     };
     let text = format!("{c:?} {}", serde_json::to_string(&c).expect("json"));

@@ -114,11 +114,7 @@ fn mqtt_config(url: &str, a: &MqttAuth, client_id: Option<&str>) -> MqttConfig {
     MqttConfig {
         url: url.to_string(),
         client_id: client_id.map(str::to_string),
-        username: a.username.clone(),
-        password: a.password.clone(),
-        ca_file: a.ca_file.clone(),
-        cert_file: a.cert_file.clone(),
-        key_file: a.key_file.clone(),
+        auth: a.clone(),
         ..MqttConfig::default()
     }
 }
