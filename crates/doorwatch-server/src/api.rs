@@ -54,7 +54,13 @@ impl ApiError {
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        (status, Json(self)).into_response()
+        let mut r = (status, Json(self)).into_response();
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            // Every 503 is temporary (busy, timeout, store failure, stopping).
+            r.headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        }
+        r
     }
 }
 
@@ -67,6 +73,9 @@ impl From<StoreError> for ApiError {
             StoreError::NotFound { .. } => ApiError::not_found(e.to_string()),
             StoreError::Transition { .. } => {
                 ApiError::new(StatusCode::CONFLICT, "illegal_transition", e.to_string())
+            }
+            StoreError::Busy { .. } => {
+                ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "busy", e.to_string())
             }
             StoreError::WriterGone => ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
@@ -117,7 +126,10 @@ pub(crate) async fn read_json<T: serde::de::DeserializeOwned>(
     limit: usize,
 ) -> ApiResult<T> {
     require_json(headers)?;
-    let bytes = axum::body::to_bytes(body, limit).await.map_err(|_| {
+    let bytes = axum::body::to_bytes(body, limit).await.map_err(|e| {
+        if let Some(timeout) = crate::transport::limits::body_timeout(&e) {
+            return timeout;
+        }
         ApiError::new(
             StatusCode::PAYLOAD_TOO_LARGE,
             "too_large",
@@ -236,6 +248,7 @@ pub async fn health(State(s): AppState) -> ApiResult<Json<serde_json::Value>> {
             "store_errors": c.store_errors.load(Ordering::Relaxed),
             "commits": s.store.commits(),
         },
+        "transport": s.limits.counters(),
         "mqtt": s.config.mqtt.as_ref().map(|m| serde_json::json!({
             "url": m.url,
             "subscription": m.subscription(),
@@ -303,6 +316,9 @@ async fn post_inner(s: &Arc<Service>, headers: &HeaderMap, body: Body) -> ApiRes
         return Err(too_large(len.to_string()));
     }
     let bytes = axum::body::to_bytes(body, limit).await.map_err(|e| {
+        if let Some(timeout) = crate::transport::limits::body_timeout(&e) {
+            return timeout;
+        }
         let inner = e.into_inner();
         if inner.is::<http_body_util::LengthLimitError>() {
             too_large(format!("more than {limit}"))

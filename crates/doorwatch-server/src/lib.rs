@@ -19,10 +19,12 @@ pub mod server;
 pub mod service;
 pub mod store;
 pub mod time;
+pub mod transport;
 
 pub use server::{Server, router};
 pub use service::{
     Engine, HistoryMode, IngestError, Ingested, MqttConfig, ServerError, Service, ServiceConfig,
 };
 pub use store::{Origin, Store, StoreError};
+pub use transport::{TlsFiles, TransportConfig};
 pub mod replay;

@@ -50,7 +50,8 @@ pub enum ReplayError {
 /// Where to send.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Target {
-    /// A doorwatch service, `http://HOST:PORT` (POST /api/v1/operations).
+    /// A doorwatch service, `http://HOST:PORT` or `https://HOST:PORT` (POST
+    /// /api/v1/operations).
     Http(String),
     /// An MQTT broker `mqtt://HOST[:PORT]`; `topic` may contain `{door}`.
     Mqtt {
@@ -76,6 +77,10 @@ pub struct ReplayConfig {
     pub repeat: usize,
     /// Per-request timeout, s.
     pub timeout_s: f64,
+    /// For `https://`: the PEM certificate(s) to trust (the service's certificate or the
+    /// CA that signed it); required with `https://`.
+    #[serde(default)]
+    pub ca: Option<std::path::PathBuf>,
 }
 
 impl ReplayConfig {
@@ -99,10 +104,20 @@ impl ReplayConfig {
         }
         match &self.target {
             Target::Http(u) => {
-                if !u.starts_with("http://") {
+                if u.starts_with("https://") {
+                    if self.ca.is_none() {
+                        return bad(
+                            "ca",
+                            format!(
+                                "`{u}`: give the certificate to trust with --ca FILE (PEM: the \
+                                 service's certificate or its CA)"
+                            ),
+                        );
+                    }
+                } else if !u.starts_with("http://") {
                     return bad(
                         "to",
-                        format!("`{u}`: expected http://HOST:PORT (TLS is not built in)"),
+                        format!("`{u}`: expected http://HOST:PORT or https://HOST:PORT"),
                     );
                 }
             }
@@ -274,6 +289,8 @@ impl Tally {
 /// large dataset is streamed, never held whole), then [`Replayer::finish`].
 pub struct Replayer {
     cfg: ReplayConfig,
+    /// The roots of `https://` targets (from [`ReplayConfig::ca`]).
+    tls: Option<ureq::tls::TlsConfig>,
     tally: Tally,
     /// Start of the rate schedule: the first send (not the opening of the dataset).
     start: Option<Instant>,
@@ -290,6 +307,10 @@ impl Replayer {
         ack_log: Option<&std::path::Path>,
     ) -> Result<Replayer, ReplayError> {
         cfg.check()?;
+        let tls = match &cfg.ca {
+            Some(path) => Some(tls_config(path)?),
+            None => None,
+        };
         let ack_log = match ack_log {
             Some(p) => Some(Mutex::new((
                 p.to_path_buf(),
@@ -304,6 +325,7 @@ impl Replayer {
         };
         Ok(Replayer {
             cfg: cfg.clone(),
+            tls,
             tally: Tally {
                 accepted: AtomicU64::new(0),
                 duplicates: AtomicU64::new(0),
@@ -336,7 +358,18 @@ impl Replayer {
         let start = *self.start.get_or_insert_with(Instant::now);
         match &self.cfg.target {
             Target::Http(url) => {
-                http(ops, copy, k0, &self.cfg, url, start, &self.tally, progress);
+                let tls = self.tls.as_ref();
+                http(
+                    ops,
+                    copy,
+                    k0,
+                    &self.cfg,
+                    tls,
+                    url,
+                    start,
+                    &self.tally,
+                    progress,
+                );
                 Ok(())
             }
             Target::Mqtt { url, topic } => mqtt(
@@ -415,6 +448,7 @@ fn http(
     copy: usize,
     k0: usize,
     cfg: &ReplayConfig,
+    tls: Option<&ureq::tls::TlsConfig>,
     url: &str,
     start: Instant,
     tally: &Tally,
@@ -427,11 +461,13 @@ fn http(
     std::thread::scope(|scope| {
         for _ in 0..cfg.concurrency.min(total.max(1)) {
             scope.spawn(|| {
-                let agent: ureq::Agent = ureq::Agent::config_builder()
+                let mut agent = ureq::Agent::config_builder()
                     .http_status_as_error(false)
-                    .timeout_global(Some(Duration::from_secs_f64(cfg.timeout_s)))
-                    .build()
-                    .into();
+                    .timeout_global(Some(Duration::from_secs_f64(cfg.timeout_s)));
+                if let Some(t) = tls {
+                    agent = agent.tls_config(t.clone());
+                }
+                let agent: ureq::Agent = agent.build().into();
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     if k >= total {
@@ -446,10 +482,7 @@ fn http(
                     }
                     let sent_at = if cfg.rate > 0.0 { at } else { Instant::now() };
                     tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
-                    let r = agent
-                        .post(&endpoint)
-                        .header("content-type", "application/json")
-                        .send(&body[..]);
+                    let r = post_retrying(&agent, &endpoint, &body);
                     let ms = sent_at.elapsed().as_secs_f64() * 1e3;
                     let who = format!("{}/{id}", op.door_id);
                     match r {
@@ -492,6 +525,55 @@ fn http(
             });
         }
     });
+}
+
+/// Most attempts of one operation answered 503 (busy, timeout; with `Retry-After`).
+const MAX_ATTEMPTS: usize = 5;
+
+/// POSTs `body`; a 503 is retried (after its `Retry-After`, at most 5 s) up to
+/// [`MAX_ATTEMPTS`] times in all; the last answer is returned.
+fn post_retrying(
+    agent: &ureq::Agent,
+    endpoint: &str,
+    body: &[u8],
+) -> Result<ureq::http::Response<ureq::Body>, ureq::Error> {
+    let mut attempt = 1;
+    loop {
+        let r = agent
+            .post(endpoint)
+            .header("content-type", "application/json")
+            .send(body)?;
+        if r.status().as_u16() != 503 || attempt >= MAX_ATTEMPTS {
+            return Ok(r);
+        }
+        let wait = r
+            .headers()
+            .get("retry-after")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .map_or(1.0, |s| s.min(5.0));
+        std::thread::sleep(Duration::from_secs_f64(wait));
+        attempt += 1;
+    }
+}
+
+/// The TLS settings of `replay`: trust exactly the certificates of `path` (PEM), ring.
+fn tls_config(path: &std::path::Path) -> Result<ureq::tls::TlsConfig, ReplayError> {
+    let certs =
+        crate::transport::tls::certificates("ca", path).map_err(|e| ReplayError::Config {
+            field: "ca",
+            message: e.to_string(),
+        })?;
+    let roots: Vec<ureq::tls::Certificate<'static>> = certs
+        .iter()
+        .map(|c| ureq::tls::Certificate::from_der(c.as_ref()).to_owned())
+        .collect();
+    Ok(ureq::tls::TlsConfig::builder()
+        .provider(ureq::tls::TlsProvider::Rustls)
+        .root_certs(ureq::tls::RootCerts::new_with_certs(&roots))
+        .unversioned_rustls_crypto_provider(crate::transport::tls::ring_provider())
+        .build())
 }
 
 fn message_of(text: &str) -> String {

@@ -48,8 +48,10 @@ pub fn api_handler(method: &str, path: &str) -> Option<MethodRouter<Arc<Service>
     })
 }
 
-/// The whole HTTP surface: `/api/v1/…` (JSON) and the dashboard (`/`, HTML).
+/// The whole HTTP surface: `/api/v1/…` (JSON) and the dashboard (`/`, HTML), behind
+/// the request limits of [`crate::transport::with_limits`].
 pub fn router(service: Arc<Service>) -> Router {
+    let limited = service.clone();
     let mut api = Router::new();
     for (method, path) in API_ROUTES {
         if let Some(h) = api_handler(method, path) {
@@ -59,7 +61,7 @@ pub fn router(service: Arc<Service>) -> Router {
     let api = api
         .fallback(api::api_not_found)
         .method_not_allowed_fallback(api::method_not_allowed);
-    Router::new()
+    let app = Router::new()
         .nest("/api/v1", api)
         .route("/", get(dashboard::fleet_page))
         .route("/doors/{door_id}", get(dashboard::door_page))
@@ -72,12 +74,14 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/assets/style.css", get(dashboard::style))
         .route("/assets/live.js", get(dashboard::script))
         .fallback(dashboard::not_found_page)
-        .with_state(service)
+        .with_state(service);
+    crate::transport::with_limits(app, &limited)
 }
 
 /// A running service.
 pub struct Server {
     addr: SocketAddr,
+    tls: bool,
     service: Arc<Service>,
     stop: tokio::sync::watch::Sender<bool>,
     handle: tokio::runtime::Handle,
@@ -91,6 +95,11 @@ impl Server {
     pub fn start(config: ServiceConfig, engine: impl Into<Engine>) -> Result<Server, ServerError> {
         let service = Arc::new(Service::new(config, engine.into())?);
         let addr = service.config.listen_addr()?;
+        let tls = match &service.config.transport.tls {
+            Some(files) => Some(crate::transport::tls::acceptor(files)?),
+            None => None,
+        };
+        let https = tls.is_some();
         let bind_err = |source| ServerError::Bind {
             addr: addr.to_string(),
             source,
@@ -133,19 +142,18 @@ impl Server {
                             None
                         }
                     };
-                    let mut rx = stop_rx.clone();
-                    let served = axum::serve(listener, router(svc.clone()))
-                        .with_graceful_shutdown(async move {
-                            let _ = rx.wait_for(|s| *s).await;
-                        })
-                        .await;
+                    crate::transport::serve(
+                        listener,
+                        router(svc.clone()),
+                        svc.clone(),
+                        tls,
+                        stop_rx.clone(),
+                    )
+                    .await;
                     if let Some(m) = mqtt {
                         let _ = m.await;
                     }
-                    served.map_err(|source| ServerError::Io {
-                        what: "serving HTTP",
-                        source,
-                    })
+                    Ok(())
                 });
                 rt.shutdown_timeout(Duration::from_secs(5));
                 out
@@ -156,6 +164,7 @@ impl Server {
             })?;
         let mut server = Server {
             addr: local,
+            tls: https,
             service,
             stop,
             handle,
@@ -188,9 +197,10 @@ impl Server {
         self.addr
     }
 
-    /// `http://IP:PORT`.
+    /// `http://IP:PORT`, or `https://IP:PORT` under TLS.
     pub fn url(&self) -> String {
-        format!("http://{}", self.addr)
+        let scheme = if self.tls { "https" } else { "http" };
+        format!("{scheme}://{}", self.addr)
     }
 
     /// The shared state.

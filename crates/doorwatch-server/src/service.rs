@@ -4,6 +4,7 @@
 use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadError, PayloadLimits, parse_operation};
 use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
+use crate::transport::{Limits, TransportConfig};
 use doorwatch::Operation;
 use doorwatch::diagnose::{Diagnoser, Diagnosis, Scratch};
 use doorwatch::door::{DoorReport, Estimated};
@@ -192,6 +193,9 @@ pub struct ServiceConfig {
     pub mqtt: Option<MqttConfig>,
     /// What diagnoses (shown by `/health` and the dashboard), e.g. the model's path.
     pub model: String,
+    /// TLS, timeouts, connection and concurrency limits.
+    #[serde(default)]
+    pub transport: TransportConfig,
 }
 
 impl Default for ServiceConfig {
@@ -205,6 +209,7 @@ impl Default for ServiceConfig {
             max_batch: 256,
             mqtt: None,
             model: String::new(),
+            transport: TransportConfig::default(),
         }
     }
 }
@@ -228,7 +233,7 @@ impl ServiceConfig {
 
     /// Validates every setting.
     pub fn check(&self) -> Result<(), ServerError> {
-        self.listen_addr()?;
+        self.transport.check(self.listen_addr()?)?;
         if !(1024..=1 << 30).contains(&self.max_body_bytes) {
             return Err(ServerError::Config {
                 field: "max_body_bytes",
@@ -413,6 +418,8 @@ pub struct Service {
     pub mqtt_connected: AtomicBool,
     /// Start time, ms since the epoch.
     pub started_ms: i64,
+    /// The transport's limits and their counters.
+    pub limits: Limits,
 }
 
 impl Service {
@@ -425,12 +432,14 @@ impl Service {
                 message: format!("cannot keep per-door state with this model: {e}"),
             })?;
         }
-        let store = Store::open(
+        let store = Store::open_bounded(
             &config.db,
             config.keep_samples,
             config.max_batch,
             engine.per_door().cloned(),
+            config.transport.writer_queue,
         )?;
+        let limits = Limits::new(config.transport.max_in_flight);
         Ok(Service {
             config,
             store,
@@ -438,6 +447,7 @@ impl Service {
             counters: Counters::default(),
             mqtt_connected: AtomicBool::new(false),
             started_ms: now_ms(),
+            limits,
         })
     }
 
@@ -480,7 +490,9 @@ impl Service {
                 )));
             }
             Ok(Err(e)) => {
-                if !matches!(e, StoreError::Conflict { .. }) {
+                if matches!(e, StoreError::Busy { .. }) {
+                    self.limits.busy.fetch_add(1, Ordering::Relaxed);
+                } else if !matches!(e, StoreError::Conflict { .. }) {
                     self.counters.store_errors.fetch_add(1, Ordering::Relaxed);
                 }
                 return Err(e.into());

@@ -17,6 +17,8 @@ Examples:
 
   doorwatch replay data/ --to http://127.0.0.1:8080
 
+  doorwatch replay data/ --to https://doorwatch.example:8443 --ca service-ca.pem
+
   doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --rate 200 --concurrency 8
 
   doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv";
@@ -28,7 +30,8 @@ pub struct Args {
     /// The dataset: a folder (with manifest.csv) or a JSON Lines file (.jsonl).
     #[arg(value_name = "DATASET")]
     pub dataset: PathBuf,
-    /// The service, http://HOST:PORT.
+    /// The service, http://HOST:PORT or https://HOST:PORT (with --ca). An answer 503
+    /// (the service busy; `Retry-After`) is retried, up to 5 attempts in all.
     #[arg(
         long,
         value_name = "URL",
@@ -36,6 +39,10 @@ pub struct Args {
         conflicts_with = "mqtt"
     )]
     pub to: Option<String>,
+    /// For an https:// service: the certificate(s) to trust, PEM — the service's own
+    /// certificate (self-signed) or the CA that signed it. Only these are trusted.
+    #[arg(long, value_name = "FILE", requires = "to")]
+    pub ca: Option<PathBuf>,
     /// Publish to this MQTT broker instead, mqtt://HOST[:PORT].
     #[arg(long, value_name = "URL")]
     pub mqtt: Option<String>,
@@ -81,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             url: m.clone(),
             topic: args.topic.clone(),
         },
-        (None, None) => anyhow::bail!("give --to http://HOST:PORT or --mqtt URL"),
+        (None, None) => anyhow::bail!("give --to http(s)://HOST:PORT or --mqtt URL"),
     };
     let cfg = ReplayConfig {
         target,
@@ -89,6 +96,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         concurrency: args.concurrency,
         repeat: args.repeat,
         timeout_s: args.timeout,
+        ca: args.ca.clone(),
     };
     cfg.check()?;
     let opts = ReadOptions::default();

@@ -7,7 +7,9 @@ use doorwatch::diagnose::DoorModel;
 use doorwatch::door::HistoryConfig;
 use doorwatch_server::fake::FakeDiagnoser;
 use doorwatch_server::store::PerDoor;
-use doorwatch_server::{Engine, HistoryMode, MqttConfig, Server, ServiceConfig};
+use doorwatch_server::{
+    Engine, HistoryMode, MqttConfig, Server, ServiceConfig, TlsFiles, TransportConfig,
+};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -24,9 +26,20 @@ Examples:
   doorwatch serve --model model/MODEL.json
 
   doorwatch serve --model MODEL.json --db /var/lib/doorwatch/history.sqlite
-      --listen 0.0.0.0:8080 --mqtt mqtt://broker:1883 --mqtt-share doorwatch --keep-samples
+      --listen 0.0.0.0:8443 --tls-cert /etc/doorwatch/cert.pem --tls-key /etc/doorwatch/key.pem
+      --mqtt mqtt://broker:1883 --mqtt-share doorwatch --keep-samples
 
-Then open http://127.0.0.1:8080/ (dashboard) or /api/v1/openapi.json (API).";
+Then open http://127.0.0.1:8080/ (dashboard) or /api/v1/openapi.json (API).
+
+Transport: plain HTTP is served on a loopback address only; on any other address give
+a certificate (--tls-cert, --tls-key: HTTPS) or, behind a TLS-terminating proxy,
+--insecure-http. Limits answer instead of queueing without bound: a POST beyond
+--max-in-flight, or a write beyond --writer-queue, is answered 503 with Retry-After
+(retry later; `doorwatch replay` does); a body slower than --body-timeout gets 408; a
+request unanswered after --request-timeout gets 503; a connection that does not send
+its headers within --header-timeout, or idles past --idle-timeout, is closed. Request
+bodies in memory stay under --max-in-flight × --max-body (16 × 16 MiB by default).
+Durations: 500ms, 5s, 2m (a bare number is seconds).";
 
 /// Arguments of `doorwatch serve`.
 #[derive(Debug, clap::Args)]
@@ -93,6 +106,42 @@ pub struct Args {
     /// `doorwatch diagnose --commissioning-ops`.
     #[arg(long, value_name = "N", default_value_t = 20)]
     pub commissioning_ops: usize,
+    /// Serve HTTPS with this certificate chain (PEM; the service's certificate first).
+    #[arg(long, value_name = "FILE", requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// The private key of --tls-cert (PEM: PKCS#8, PKCS#1 or SEC1).
+    #[arg(long, value_name = "FILE", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+    /// Allow plain HTTP on a non-loopback --listen address (only behind a proxy that
+    /// terminates TLS: otherwise operations travel unencrypted).
+    #[arg(long, conflicts_with = "tls_cert")]
+    pub insecure_http: bool,
+    /// Time a client has to send a request's headers (also the TLS handshake, and the
+    /// wait for the next request on a kept-alive connection); then it is closed.
+    #[arg(long, value_name = "DURATION", default_value = "5s", value_parser = parse_ms)]
+    pub header_timeout: u64,
+    /// Time a client has to send a whole body once its headers are in; then 408.
+    #[arg(long, value_name = "DURATION", default_value = "30s", value_parser = parse_ms)]
+    pub body_timeout: u64,
+    /// Time to answer a request once its headers are in; then 503 with Retry-After (an
+    /// operation may have been stored: a retry is answered as a duplicate).
+    #[arg(long, value_name = "DURATION", default_value = "60s", value_parser = parse_ms)]
+    pub request_timeout: u64,
+    /// A connection on which nothing moves this long, with no request being handled
+    /// (e.g. a client that does not read its answer), is closed.
+    #[arg(long, value_name = "DURATION", default_value = "60s", value_parser = parse_ms)]
+    pub idle_timeout: u64,
+    /// Most open connections; one more is closed at once.
+    #[arg(long, value_name = "N", default_value_t = 1024)]
+    pub max_connections: usize,
+    /// Most POST requests read or processed at once; one more is answered 503 with
+    /// Retry-After at once. Bodies in memory stay under this × --max-body.
+    #[arg(long, value_name = "N", default_value_t = 16)]
+    pub max_in_flight: usize,
+    /// Most writes waiting for the database writer; one more is answered 503 (HTTP) or
+    /// left unacknowledged for redelivery (MQTT).
+    #[arg(long, value_name = "N", default_value_t = 1024)]
+    pub writer_queue: usize,
     /// Diagnose with the built-in deterministic fake instead of a model (tests and load
     /// benchmarks only: fault when a stroke's mean |current| exceeds 2 A).
     #[arg(long, hide = true, conflicts_with = "model")]
@@ -114,6 +163,26 @@ pub enum ServeHistory {
     On,
     /// No per-door state.
     Off,
+}
+
+/// A duration in milliseconds: `500ms`, `5s`, `2m`, or a bare number of seconds.
+fn parse_ms(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, mult) = if let Some(n) = t.strip_suffix("ms") {
+        (n, 1.0)
+    } else if let Some(n) = t.strip_suffix('s') {
+        (n, 1e3)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 60e3)
+    } else {
+        (t, 1e3)
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 && v * mult <= 1e12 => Ok((v * mult).round() as u64),
+        _ => Err(format!(
+            "`{s}`: expected a duration such as 500ms, 5s or 2m"
+        )),
+    }
 }
 
 fn parse_bytes(s: &str) -> Result<usize, String> {
@@ -197,6 +266,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             client_id: args.mqtt_client_id.clone(),
         }),
         model: model.clone(),
+        transport: TransportConfig {
+            tls: match (&args.tls_cert, &args.tls_key) {
+                (Some(cert), Some(key)) => Some(TlsFiles {
+                    cert: cert.clone(),
+                    key: key.clone(),
+                }),
+                _ => None,
+            },
+            insecure_http: args.insecure_http,
+            header_timeout_ms: args.header_timeout,
+            body_timeout_ms: args.body_timeout,
+            request_timeout_ms: args.request_timeout,
+            idle_timeout_ms: args.idle_timeout,
+            max_connections: args.max_connections,
+            max_in_flight: args.max_in_flight,
+            writer_queue: args.writer_queue,
+        },
     };
     config.check()?;
     let per_door = match &engine {
@@ -232,6 +318,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             m.subscription()
         );
     }
+    let t = &config.transport;
+    let _ = writeln!(
+        out,
+        "  transport  {}; at most {} connections, {} POSTs in flight (503 beyond)",
+        if t.tls.is_some() {
+            "HTTPS"
+        } else if t.insecure_http {
+            "plain HTTP (--insecure-http)"
+        } else {
+            "plain HTTP (loopback)"
+        },
+        t.max_connections,
+        t.max_in_flight
+    );
     let _ = writeln!(out, "  model      {model}");
     if let Some((calibrated, mode)) = per_door {
         let _ = writeln!(

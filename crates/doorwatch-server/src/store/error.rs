@@ -91,6 +91,12 @@ pub enum StoreError {
     /// The writer thread has stopped (the service is shutting down).
     #[error("the database writer has stopped")]
     WriterGone,
+    /// The writer's queue is full: nothing was stored; retry later.
+    #[error("the database writer has {queue} writes waiting (its queue is full); retry later")]
+    Busy {
+        /// The queue's bound.
+        queue: usize,
+    },
 }
 
 /// Why a group-commit transaction failed.

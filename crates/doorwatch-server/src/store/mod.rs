@@ -53,6 +53,9 @@ use error::sql;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The default bound of the writer's queue ([`Store::open`]).
+pub const DEFAULT_WRITER_QUEUE: usize = 1024;
+
 /// The history store: a writer thread (group commit) and a pool of readers.
 pub struct Store {
     path: PathBuf,
@@ -71,6 +74,24 @@ impl Store {
         max_batch: usize,
         per_door: Option<PerDoor>,
     ) -> Result<Store, StoreError> {
+        Self::open_bounded(
+            path,
+            keep_samples,
+            max_batch,
+            per_door,
+            DEFAULT_WRITER_QUEUE,
+        )
+    }
+
+    /// [`Store::open`] with at most `queue` writes waiting for the writer; one more is
+    /// answered [`StoreError::Busy`] at once.
+    pub fn open_bounded(
+        path: &Path,
+        keep_samples: bool,
+        max_batch: usize,
+        per_door: Option<PerDoor>,
+        queue: usize,
+    ) -> Result<Store, StoreError> {
         let mut conn = schema::open_writer(path)?;
         let last: i64 = conn
             .query_row("SELECT COALESCE(max(seq), 0) FROM operations", [], |r| {
@@ -79,7 +100,7 @@ impl Store {
             .map_err(sql(path))?;
         let wpath = path.to_path_buf();
         let mut doors = book::DoorBook::new(path, per_door);
-        let writer = writer::Writer::spawn(path, last, max_batch, move |batch| {
+        let writer = writer::Writer::spawn(path, last, max_batch, queue, move |batch| {
             write::write_batch(&mut conn, &wpath, batch, keep_samples, &mut doors)
         })?;
         Ok(Store {

@@ -71,19 +71,22 @@ pub type Answer = tokio::sync::oneshot::Receiver<Result<Reply, StoreError>>;
 
 /// The writer thread, its queue and its counters.
 pub(crate) struct Writer {
-    jobs: Mutex<Option<mpsc::Sender<WriteJob>>>,
+    jobs: Mutex<Option<mpsc::SyncSender<WriteJob>>>,
+    queue: usize,
     thread: Mutex<Option<JoinHandle<()>>>,
     last_seq: Arc<AtomicI64>,
     commits: Arc<AtomicI64>,
 }
 
 impl Writer {
-    /// Starts the thread. `last_seq`: the newest stored `seq` (0 when empty); `write`:
-    /// writes and commits one batch.
+    /// Starts the thread. `last_seq`: the newest stored `seq` (0 when empty); `queue`:
+    /// the most jobs waiting (more are answered [`StoreError::Busy`]); `write`: writes
+    /// and commits one batch.
     pub(crate) fn spawn<F>(
         path: &Path,
         last_seq: i64,
         max_batch: usize,
+        queue: usize,
         write: F,
     ) -> Result<Writer, StoreError>
     where
@@ -91,7 +94,8 @@ impl Writer {
     {
         let last_seq = Arc::new(AtomicI64::new(last_seq));
         let commits = Arc::new(AtomicI64::new(0));
-        let (tx, rx) = mpsc::channel::<WriteJob>();
+        let queue = queue.max(1);
+        let (tx, rx) = mpsc::sync_channel::<WriteJob>(queue);
         let thread = {
             let last_seq = last_seq.clone();
             let commits = commits.clone();
@@ -105,6 +109,7 @@ impl Writer {
         };
         Ok(Writer {
             jobs: Mutex::new(Some(tx)),
+            queue,
             thread: Mutex::new(Some(thread)),
             last_seq,
             commits,
@@ -121,17 +126,21 @@ impl Writer {
         self.commits.load(Ordering::Relaxed)
     }
 
-    /// Queues one write.
+    /// Queues one write; answered [`StoreError::Busy`] at once if the queue is full.
     pub(crate) fn submit(&self, work: Work) -> Answer {
         let (reply, rx) = tokio::sync::oneshot::channel();
         let job = WriteJob { work, reply };
         let guard = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
         match guard.as_ref() {
-            Some(tx) => {
-                if let Err(mpsc::SendError(job)) = tx.send(job) {
+            Some(tx) => match tx.try_send(job) {
+                Ok(()) => {}
+                Err(mpsc::TrySendError::Full(job)) => {
+                    let _ = job.reply.send(Err(StoreError::Busy { queue: self.queue }));
+                }
+                Err(mpsc::TrySendError::Disconnected(job)) => {
                     let _ = job.reply.send(Err(StoreError::WriterGone));
                 }
-            }
+            },
             None => {
                 let _ = job.reply.send(Err(StoreError::WriterGone));
             }
@@ -214,13 +223,19 @@ mod tests {
 
     #[test]
     fn a_failed_batch_answers_every_job_with_one_shared_cause() {
-        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 64, |batch: &mut [WriteJob]| {
-            Err(BatchError::Corrupt {
-                path: "x.sqlite".into(),
-                what: format!("{} jobs", batch.len()),
-                message: "refused by the test".into(),
-            })
-        })
+        let writer = Writer::spawn(
+            Path::new("x.sqlite"),
+            0,
+            64,
+            64,
+            |batch: &mut [WriteJob]| {
+                Err(BatchError::Corrupt {
+                    path: "x.sqlite".into(),
+                    what: format!("{} jobs", batch.len()),
+                    message: "refused by the test".into(),
+                })
+            },
+        )
         .expect("spawn");
         let f = FakeDiagnoser::default();
         let answers: Vec<_> = (0..5)
@@ -258,5 +273,60 @@ mod tests {
         let d = f.diagnose(&late);
         let gone = writer.submit(Work::operation(late, d)).blocking_recv();
         assert!(matches!(gone, Ok(Err(StoreError::WriterGone))));
+    }
+
+    #[test]
+    fn a_full_queue_answers_busy_at_once_and_the_queued_jobs_are_still_written() {
+        let (entered_tx, entered_rx) = mpsc::channel::<()>();
+        let (go_tx, go_rx) = mpsc::channel::<()>();
+        let go_rx = Mutex::new(go_rx);
+        // The writer takes one job, signals, and blocks until told to go on; the queue
+        // (capacity 2) then fills.
+        let writer = Writer::spawn(Path::new("x.sqlite"), 0, 1, 2, move |batch| {
+            let _ = entered_tx.send(());
+            let _ = go_rx.lock().expect("lock").recv();
+            let results = batch
+                .iter()
+                .map(|_| {
+                    Err(StoreError::NotFound {
+                        what: "written".into(),
+                    })
+                })
+                .collect();
+            Ok((results, None))
+        })
+        .expect("spawn");
+        let f = FakeDiagnoser::default();
+        let mut submit = |k: usize| {
+            let o = op(&k.to_string());
+            let d = f.diagnose(&o);
+            writer.submit(Work::operation(o, d))
+        };
+        let first = submit(0);
+        entered_rx
+            .recv_timeout(std::time::Duration::from_secs(10))
+            .expect("the writer took the first job");
+        let queued: Vec<_> = (1..=2).map(&mut submit).collect();
+        let mut refused = submit(3);
+        match refused.try_recv() {
+            Ok(Err(StoreError::Busy { queue })) => assert_eq!(queue, 2),
+            other => panic!("expected Busy at once, got {other:?}"),
+        }
+        assert_eq!(
+            StoreError::Busy { queue: 2 }.to_string(),
+            "the database writer has 2 writes waiting (its queue is full); retry later"
+        );
+        for _ in 0..3 {
+            go_tx.send(()).expect("go");
+        }
+        for a in std::iter::once(first).chain(queued) {
+            // Answered by the (test) batch writer, not refused.
+            assert!(matches!(
+                a.blocking_recv(),
+                Ok(Err(StoreError::NotFound { what })) if what == "written"
+            ));
+        }
+        drop(go_tx);
+        writer.close();
     }
 }

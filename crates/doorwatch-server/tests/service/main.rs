@@ -12,3 +12,4 @@ mod fuzz;
 mod learn;
 mod mqtt;
 mod openapi;
+mod transport;

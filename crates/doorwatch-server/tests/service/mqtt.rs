@@ -118,6 +118,7 @@ fn a_shared_subscription_splits_the_stream_between_two_services() {
         concurrency: 4,
         repeat: 1,
         timeout_s: 10.0,
+        ca: None,
     };
     let report = replay(&ops, &cfg, None, &|_| {}).expect("replay");
     assert_eq!((report.accepted, report.failed), (20, 0), "{report:?}");
