@@ -12,3 +12,5 @@ mod roughset;
 mod serve;
 mod simulate;
 mod timed;
+#[cfg(feature = "server")]
+mod tls;

@@ -40,7 +40,7 @@ fn op(door: &str, id: &str, n: usize, beta: f64) -> Operation {
 }
 
 /// Writes a JSON Lines dataset of `count` operations over 12 doors of 3 trains.
-fn dataset(path: &Path, count: usize, n: usize) {
+pub(crate) fn dataset(path: &Path, count: usize, n: usize) {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).expect("create dataset"));
     for k in 0..count {
         let door = format!("T0{}-D{}", 1 + k % 3, 1 + k % 4);
@@ -51,15 +51,15 @@ fn dataset(path: &Path, count: usize, n: usize) {
 }
 
 /// A `doorwatch serve` child process; its stderr goes to a file printed on failure.
-struct Serve {
+pub(crate) struct Serve {
     child: Child,
-    url: String,
+    pub(crate) url: String,
     log: std::path::PathBuf,
     _stdout: BufReader<std::process::ChildStdout>,
 }
 
 impl Serve {
-    fn start(db: &Path, log: &Path, extra: &[&str]) -> Serve {
+    pub(crate) fn start(db: &Path, log: &Path, extra: &[&str]) -> Serve {
         Serve::start_with(&["--fake-diagnoser"], db, log, extra)
     }
     /// Starts `serve` with `model` (`--fake-diagnoser` or `--model PATH`).
@@ -94,7 +94,7 @@ impl Serve {
             _stdout: stdout,
         }
     }
-    fn stderr(&self) -> String {
+    pub(crate) fn stderr(&self) -> String {
         std::fs::read_to_string(&self.log).unwrap_or_default()
     }
 }
