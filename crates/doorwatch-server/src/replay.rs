@@ -527,11 +527,13 @@ fn http(
     });
 }
 
-/// Most attempts of one operation answered 503 (busy, timeout; with `Retry-After`).
+/// Most attempts of one operation answered 503 (busy, timeout; with `Retry-After`) or
+/// cut by a broken connection.
 const MAX_ATTEMPTS: usize = 5;
 
-/// POSTs `body`; a 503 is retried (after its `Retry-After`, at most 5 s) up to
-/// [`MAX_ATTEMPTS`] times in all; the last answer is returned.
+/// POSTs `body`; a 503 is retried (after its `Retry-After`, at most 5 s), and so is a
+/// connection closed or reset under the request (after 1 s; the ids make a repeat
+/// harmless), up to [`MAX_ATTEMPTS`] times in all; the last answer is returned.
 fn post_retrying(
     agent: &ureq::Agent,
     endpoint: &str,
@@ -539,10 +541,27 @@ fn post_retrying(
 ) -> Result<ureq::http::Response<ureq::Body>, ureq::Error> {
     let mut attempt = 1;
     loop {
-        let r = agent
+        let sent = agent
             .post(endpoint)
             .header("content-type", "application/json")
-            .send(body)?;
+            .send(body);
+        let r = match sent {
+            Err(ureq::Error::Io(e))
+                if attempt < MAX_ATTEMPTS
+                    && matches!(
+                        e.kind(),
+                        std::io::ErrorKind::BrokenPipe
+                            | std::io::ErrorKind::ConnectionReset
+                            | std::io::ErrorKind::ConnectionAborted
+                            | std::io::ErrorKind::UnexpectedEof
+                    ) =>
+            {
+                std::thread::sleep(Duration::from_secs(1));
+                attempt += 1;
+                continue;
+            }
+            other => other?,
+        };
         if r.status().as_u16() != 503 || attempt >= MAX_ATTEMPTS {
             return Ok(r);
         }

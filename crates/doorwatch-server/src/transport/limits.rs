@@ -1,7 +1,7 @@
 //! Request-level limits, applied to the whole router by [`with_limits`]:
 //! - at most `max_in_flight` POST requests read or processed at once; one more is
-//!   answered at once with 503, `Retry-After: 1`, code `busy` (GETs, `/health` among
-//!   them, are not limited here);
+//!   answered at once with 503, `Retry-After: 1`, code `busy`, and its body is read and
+//!   dropped (GETs, `/health` among them, are not limited here);
 //! - every request body must arrive within `body_timeout_ms` of the end of its headers
 //!   ([`DeadlineBody`]; the handlers answer 408, code `body_timeout`);
 //! - every answer must be ready within `request_timeout_ms` of the end of the headers;
@@ -88,24 +88,35 @@ async fn limit(State(s): State<Arc<Service>>, req: Request, next: Next) -> Respo
     let t = &s.config.transport;
     let body_timeout = Duration::from_millis(t.body_timeout_ms);
     let request_timeout = Duration::from_millis(t.request_timeout_ms);
+    let req = req.map(|b| Body::new(DeadlineBody::new(b, body_timeout)));
     let permit = if req.method() == Method::POST {
         match s.limits.in_flight.clone().try_acquire_owned() {
             Ok(p) => Some(p),
             Err(_) => {
                 s.limits.busy.fetch_add(1, Ordering::Relaxed);
-                return unavailable(
+                // The answer goes out at once; the body is read and dropped frame by
+                // frame (no memory kept, at most until the body deadline) so that a
+                // client that sends its whole body before reading sees the 503 instead
+                // of a broken pipe.
+                let mut body = req.into_body();
+                tokio::spawn(async move {
+                    use http_body_util::BodyExt;
+                    while let Some(Ok(_)) = body.frame().await {}
+                });
+                return ApiError::new(
+                    StatusCode::SERVICE_UNAVAILABLE,
                     "busy",
                     format!(
                         "{} requests are already being processed (--max-in-flight); retry later",
                         t.max_in_flight
                     ),
-                );
+                )
+                .into_response();
             }
         }
     } else {
         None
     };
-    let req = req.map(|b| Body::new(DeadlineBody::new(b, body_timeout)));
     let out = match tokio::time::timeout(request_timeout, next.run(req)).await {
         Ok(r) => r,
         Err(_) => {

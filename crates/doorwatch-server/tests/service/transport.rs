@@ -117,18 +117,22 @@ fn https_end_to_end_and_plain_http_on_the_tls_port_fails() {
         "plain HTTP on the TLS port was answered: {:?}",
         String::from_utf8_lossy(&buf)
     );
-    let health = agent
-        .get(&format!("{}/api/v1/health", ts.url))
-        .call()
-        .expect("health")
-        .body_mut()
-        .read_to_string()
-        .expect("read");
-    let h: serde_json::Value = serde_json::from_str(&health).expect("json");
-    assert!(
-        h["transport"]["tls_failed"].as_u64().expect("tls_failed") >= 2,
-        "{h}"
-    );
+    // Both failed handshakes are counted (the server counts after the client saw them
+    // end: poll).
+    let mut failed = 0;
+    crate::support::wait_until(5.0, "two failed handshakes counted", || {
+        let text = agent
+            .get(&format!("{}/api/v1/health", ts.url))
+            .call()
+            .expect("health")
+            .body_mut()
+            .read_to_string()
+            .expect("read");
+        let h: serde_json::Value = serde_json::from_str(&text).expect("json");
+        failed = h["transport"]["tls_failed"].as_u64().expect("tls_failed");
+        failed >= 2
+    });
+    assert_eq!(failed, 2);
 }
 
 #[test]
