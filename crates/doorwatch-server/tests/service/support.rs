@@ -164,6 +164,7 @@ pub struct Answer {
     pub json: serde_json::Value,
     pub content_type: String,
     pub location: Option<String>,
+    pub retry_after: Option<String>,
 }
 
 fn agent() -> ureq::Agent {
@@ -185,6 +186,7 @@ fn answer(r: Result<ureq::http::Response<ureq::Body>, ureq::Error>) -> Answer {
     };
     let content_type = header("content-type").unwrap_or_default();
     let location = header("location");
+    let retry_after = header("retry-after");
     let text = r
         .body_mut()
         .with_config()
@@ -198,6 +200,7 @@ fn answer(r: Result<ureq::http::Response<ureq::Body>, ureq::Error>) -> Answer {
         json,
         content_type,
         location,
+        retry_after,
     }
 }
 

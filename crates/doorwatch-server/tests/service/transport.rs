@@ -532,6 +532,7 @@ fn a_full_writer_queue_answers_503_busy_and_stores_the_rest() {
                 200 => {}
                 503 => {
                     assert_eq!(a.json["code"], "busy", "{}", a.text);
+                    assert_eq!(a.retry_after.as_deref(), Some("1"));
                     busy += 1;
                 }
                 other => panic!("unexpected {other}: {}", a.text),
@@ -547,4 +548,34 @@ fn a_full_writer_queue_answers_503_busy_and_stores_the_rest() {
         created as i64,
         "every 201 is stored, no 503 is"
     );
+}
+
+#[test]
+fn a_request_over_the_request_timeout_gets_503_timeout_with_retry_after() {
+    // A diagnoser slow enough (many least-squares passes) to outlast 300 ms.
+    let slow = doorwatch_server::fake::FakeDiagnoser {
+        passes: 20_000,
+        ..Default::default()
+    };
+    let ts = TestServer::start_engine(
+        "request-timeout",
+        |c| {
+            c.transport.body_timeout_ms = 300;
+            c.transport.request_timeout_ms = 300;
+        },
+        Arc::new(slow).into(),
+    );
+    let url = format!("{}/api/v1/operations", ts.url);
+    let b = body(&operation("T03-D1", "slow-1", 2000, 0.8));
+    let t0 = Instant::now();
+    let a = post(&url, &b);
+    let took = t0.elapsed();
+    assert_eq!(a.status, 503, "{}", a.text);
+    assert_eq!(a.json["code"], "timeout", "{}", a.text);
+    assert_eq!(a.retry_after.as_deref(), Some("1"));
+    assert!(took < Duration::from_secs(2), "answered after {took:?}");
+    let h = get(&format!("{}/api/v1/health", ts.url));
+    assert_eq!(h.json["transport"]["timeouts"], 1, "{}", h.text);
+    // /health is answered while the diagnoser still works (the blocking pool).
+    assert_eq!(h.status, 200);
 }
