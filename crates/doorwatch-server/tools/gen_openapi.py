@@ -182,6 +182,8 @@ schemas = {
         "last_seq": {**INT, "description": "seq of the newest stored operation; changes when anything new is stored"},
         "totals": obj({"operations": INT, "doors": INT, "with_samples": INT}),
         "counters": obj({k: INT for k in ["stored", "duplicates", "rejected_http", "rejected_mqtt", "mqtt_acked", "store_errors", "commits"]}),
+        "transport": {**obj({k: INT for k in ["busy", "timeouts", "body_timeouts", "connections_refused", "idle_closed", "tls_failed"]}),
+                      "description": "counters of the transport's limits since start"},
         "mqtt": nullable(obj({"url": STR, "subscription": STR, "connected": BOOL})),
     }),
     "Error": obj({
@@ -189,7 +191,7 @@ schemas = {
         "code": {"type": "string", "enum": ["empty", "too_large", "bad_json", "invalid", "bad_body", "conflict",
                                              "not_found", "bad_query", "method_not_allowed", "unavailable",
                                              "store_error", "internal", "illegal_transition",
-                                             "unsupported_media_type"]},
+                                             "unsupported_media_type", "busy", "timeout", "body_timeout"]},
         "message": {**STR, "description": "what is wrong, naming the JSON path / parameter"},
     }),
 }
@@ -200,9 +202,11 @@ def resp(desc, schema):
 ERR = ref("Error")
 def errors(*codes):
     text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
+            408: "the body did not arrive within the body timeout (`body_timeout`)",
             413: "body too large", 415: "`Content-Type` is not `application/json`",
             422: "well-formed but breaks a rule of the format or of the service (ids, label, sample count, sample period)",
-            503: "database unavailable"}
+            503: "temporarily unavailable, retry after the `Retry-After` header: `busy` (too many requests in flight, "
+                 "writer queue full), `timeout` (no answer within the request timeout), or the database failed"}
     return {str(c): resp(text[c], ERR) for c in codes}
 
 def q(name, desc, schema):
@@ -222,7 +226,7 @@ paths = {
         "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Operation")}}},
         "responses": {"201": resp("stored (header Location: its detail URL)", ref("Ingested")),
                       "200": resp("already stored with the same content: the stored diagnosis, nothing written", ref("Ingested")),
-                      **errors(400, 409, 413, 415, 422, 503)}}},
+                      **errors(400, 408, 409, 413, 415, 422, 503)}}},
     "/operations/{door_id}/{operation_id}": {"get": {
         "operationId": "getOperation", "summary": "One stored operation in full (samples if kept)",
         "parameters": [p("door_id", "the door"), p("operation_id", "the operation"),
@@ -241,7 +245,7 @@ paths = {
                  "summary": "Record maintenance, a replacement or an inspection; maintenance and replacement re-commission the door",
                  "parameters": [p("door_id", "the door")],
                  "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Event")}}},
-                 "responses": {"201": resp("stored", ref("EventRecord")), **errors(400, 413, 415, 422, 503)}}},
+                 "responses": {"201": resp("stored", ref("EventRecord")), **errors(400, 408, 413, 415, 422, 503)}}},
     "/doors/{door_id}/operations": {"get": {
         "operationId": "listDoorOperations", "summary": "A door's diagnoses, oldest first",
         "parameters": [p("door_id", "the door"), SINCE,
@@ -260,12 +264,12 @@ paths = {
         "operationId": "acknowledgeAlarm", "summary": "Acknowledge an open alarm",
         "parameters": [p("alarm_id", "the alarm")],
         "requestBody": {"required": False, "content": {"application/json": {"schema": ref("AlarmChange")}}},
-        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 409, 413, 415, 422, 503)}}},
+        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 408, 409, 413, 415, 422, 503)}}},
     "/alarms/{alarm_id}/close": {"post": {
         "operationId": "closeAlarm", "summary": "Close an open or acknowledged alarm with the finding",
         "parameters": [p("alarm_id", "the alarm")],
         "requestBody": {"required": True, "content": {"application/json": {"schema": ref("AlarmChange")}}},
-        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 409, 413, 415, 422, 503)}}},
+        "responses": {"200": resp("the alarm after the change", ref("AlarmRecord")), **errors(400, 404, 408, 409, 413, 415, 422, 503)}}},
     "/export/labelled": {"get": {
         "operationId": "exportLabelled",
         "summary": "Closed alarms' operations labelled with their finding, and healthy operations of the same doors, as JSON Lines for `doorwatch train`",
