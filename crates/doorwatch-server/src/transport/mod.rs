@@ -29,6 +29,12 @@ use std::time::{Duration, Instant};
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::sync::{Semaphore, watch};
 
+/// Largest request head (request line and headers), bytes; a larger one is answered 431.
+/// (hyper's read buffer of a connection, ≈400 KiB at most, is left at its default: a
+/// 64 KiB buffer made the bodies in flight take 45 % more memory, 379 against 262 MiB
+/// in the storm test.)
+pub const MAX_HEAD_BYTES: usize = 64 << 10;
+
 /// The PEM files of the service's certificate.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -170,6 +176,7 @@ pub(crate) async fn serve(
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
         .header_read_timeout(Some(TransportConfig::ms(cfg.header_timeout_ms)))
+        .max_header_size(MAX_HEAD_BYTES)
         .keep_alive(true);
     let handshake = TransportConfig::ms(cfg.header_timeout_ms);
     let idle = TransportConfig::ms(cfg.idle_timeout_ms);

@@ -579,3 +579,26 @@ fn a_request_over_the_request_timeout_gets_503_timeout_with_retry_after() {
     // /health is answered while the diagnoser still works (the blocking pool).
     assert_eq!(h.status, 200);
 }
+
+#[test]
+fn a_request_head_over_64_kib_gets_431() {
+    let ts = TestServer::start("big-headers", false);
+    let mut s = TcpStream::connect(addr(&ts)).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(5)))
+        .expect("timeout");
+    let filler = "a".repeat(doorwatch_server::transport::MAX_HEAD_BYTES + 1024);
+    let req = format!("GET /api/v1/health HTTP/1.1\r\nHost: x\r\nX-Filler: {filler}\r\n\r\n");
+    // The service may close before it has read everything: a failed write is fine.
+    let _ = s.write_all(req.as_bytes());
+    assert_eq!(read_head(&mut s).map(|h| h.0), Some(431));
+    // Headers just under it are served.
+    let ok = "a".repeat(doorwatch_server::transport::MAX_HEAD_BYTES / 2);
+    let mut s = TcpStream::connect(addr(&ts)).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(5)))
+        .expect("timeout");
+    s.write_all(
+        format!("GET /api/v1/health HTTP/1.1\r\nHost: x\r\nX-Filler: {ok}\r\n\r\n").as_bytes(),
+    )
+    .expect("write");
+    assert_eq!(read_head(&mut s).map(|h| h.0), Some(200));
+}
