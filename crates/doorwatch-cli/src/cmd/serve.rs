@@ -285,6 +285,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         },
     };
     config.check()?;
+    if config.transport.insecure_http
+        && config.transport.tls.is_none()
+        && !config.listen_addr()?.ip().is_loopback()
+    {
+        tracing::warn!(
+            listen = %config.listen,
+            "plain HTTP off loopback (--insecure-http): operations travel unencrypted unless a proxy in front terminates TLS"
+        );
+    }
     let per_door = match &engine {
         Engine::PerDoor { judge, mode } => Some((judge.model.calibration().is_some(), *mode)),
         Engine::Stateless(_) => None,
