@@ -95,6 +95,7 @@ fn guarded(
 /// [`hardening`] headers.
 pub fn router(service: Arc<Service>) -> Router {
     let s = &service;
+    let limited = service.clone();
     let mut api = Router::new();
     for (method, path, need) in API_ROUTES {
         if let Some(h) = api_handler(method, path) {
@@ -106,7 +107,7 @@ pub fn router(service: Arc<Service>) -> Router {
         .method_not_allowed_fallback(api::method_not_allowed);
     let read = Need::Scope(Scope::Read);
     let page = Audience::Page;
-    Router::new()
+    let app = Router::new()
         .nest("/api/v1", api)
         .route("/", guarded(s, read, page, get(dashboard::fleet_page)))
         .route(
@@ -130,13 +131,15 @@ pub fn router(service: Arc<Service>) -> Router {
         .route("/assets/style.css", get(dashboard::style))
         .route("/assets/live.js", get(dashboard::script))
         .fallback(dashboard::not_found_page)
-        .layer(from_fn_with_state(service.clone(), hardening::harden))
-        .with_state(service)
+        .with_state(service);
+    crate::transport::with_limits(app, &limited)
+        .layer(from_fn_with_state(limited.clone(), hardening::harden))
 }
 
 /// A running service.
 pub struct Server {
     addr: SocketAddr,
+    tls: bool,
     service: Arc<Service>,
     stop: tokio::sync::watch::Sender<bool>,
     handle: tokio::runtime::Handle,
@@ -150,6 +153,11 @@ impl Server {
     pub fn start(config: ServiceConfig, engine: impl Into<Engine>) -> Result<Server, ServerError> {
         let service = Arc::new(Service::new(config, engine.into())?);
         let addr = service.config.listen_addr()?;
+        let tls = match &service.config.transport.tls {
+            Some(files) => Some(crate::transport::tls::acceptor(files)?),
+            None => None,
+        };
+        let https = tls.is_some();
         let bind_err = |source| ServerError::Bind {
             addr: addr.to_string(),
             source,
@@ -194,20 +202,19 @@ impl Server {
                     };
                     let retention =
                         tokio::spawn(crate::retention::run(svc.clone(), stop_rx.clone()));
-                    let mut rx = stop_rx.clone();
-                    let served = axum::serve(listener, router(svc.clone()))
-                        .with_graceful_shutdown(async move {
-                            let _ = rx.wait_for(|s| *s).await;
-                        })
-                        .await;
+                    crate::transport::serve(
+                        listener,
+                        router(svc.clone()),
+                        svc.clone(),
+                        tls,
+                        stop_rx.clone(),
+                    )
+                    .await;
                     if let Some(m) = mqtt {
                         let _ = m.await;
                     }
                     let _ = retention.await;
-                    served.map_err(|source| ServerError::Io {
-                        what: "serving HTTP",
-                        source,
-                    })
+                    Ok(())
                 });
                 rt.shutdown_timeout(Duration::from_secs(5));
                 out
@@ -218,6 +225,7 @@ impl Server {
             })?;
         let mut server = Server {
             addr: local,
+            tls: https,
             service,
             stop,
             handle,
@@ -250,9 +258,10 @@ impl Server {
         self.addr
     }
 
-    /// `http://IP:PORT`.
+    /// `http://IP:PORT`, or `https://IP:PORT` under TLS.
     pub fn url(&self) -> String {
-        format!("http://{}", self.addr)
+        let scheme = if self.tls { "https" } else { "http" };
+        format!("{scheme}://{}", self.addr)
     }
 
     /// The shared state.

@@ -5,6 +5,7 @@ use crate::auth::Principal;
 use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation};
 use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
+use crate::transport::{Limits, TransportConfig};
 use doorwatch::Operation;
 use doorwatch::diagnose::{Diagnoser, Diagnosis, Scratch};
 use doorwatch::door::{DoorReport, Estimated};
@@ -231,6 +232,9 @@ pub struct ServiceConfig {
     pub retain_days: Option<f64>,
     /// Delete raw samples received more than this many days ago (the diagnoses stay).
     pub retain_samples_days: Option<f64>,
+    /// TLS, timeouts, connection and concurrency limits.
+    #[serde(default)]
+    pub transport: TransportConfig,
 }
 
 impl Default for ServiceConfig {
@@ -248,6 +252,7 @@ impl Default for ServiceConfig {
             allowed_hosts: Vec::new(),
             retain_days: None,
             retain_samples_days: None,
+            transport: TransportConfig::default(),
         }
     }
 }
@@ -271,7 +276,7 @@ impl ServiceConfig {
 
     /// Validates every setting.
     pub fn check(&self) -> Result<(), ServerError> {
-        self.listen_addr()?;
+        self.transport.check(self.listen_addr()?)?;
         if !(1024..=1 << 30).contains(&self.max_body_bytes) {
             return Err(ServerError::Config {
                 field: "max_body_bytes",
@@ -522,6 +527,8 @@ pub struct Service {
     pub started_ms: i64,
     /// Tokens and dashboard sessions.
     pub access: crate::access::Access,
+    /// The transport's limits and their counters.
+    pub limits: Limits,
 }
 
 impl Service {
@@ -540,13 +547,17 @@ impl Service {
                 config.listen
             );
         }
-        let store = Store::open(
+        let store = Store::open_bounded(
             &config.db,
             config.keep_samples,
             config.max_batch,
             engine.per_door().cloned(),
+            config.transport.writer_queue,
         )?;
         let config_auth = config.auth;
+        // Cookies get `Secure`, answers HSTS, when served over TLS.
+        let tls = config.transport.tls.is_some();
+        let limits = Limits::new(config.transport.max_in_flight);
         Ok(Service {
             config,
             store,
@@ -554,7 +565,8 @@ impl Service {
             counters: Counters::default(),
             mqtt_connected: AtomicBool::new(false),
             started_ms: now_ms(),
-            access: crate::access::Access::new(config_auth, false),
+            access: crate::access::Access::new(config_auth, tls),
+            limits,
         })
     }
 
@@ -646,7 +658,9 @@ impl Service {
                 )));
             }
             Ok(Err(e)) => {
-                if !matches!(e, StoreError::Conflict { .. }) {
+                if matches!(e, StoreError::Busy { .. }) {
+                    self.limits.busy.fetch_add(1, Ordering::Relaxed);
+                } else if !matches!(e, StoreError::Conflict { .. }) {
                     self.counters.store_errors.fetch_add(1, Ordering::Relaxed);
                 }
                 return Err(e.into());

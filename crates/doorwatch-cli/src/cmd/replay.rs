@@ -17,6 +17,8 @@ Examples:
 
   doorwatch replay data/ --to http://127.0.0.1:8080
 
+  doorwatch replay data/ --to https://doorwatch.example:8443 --ca service-ca.pem
+
   doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --rate 200 --concurrency 8
 
   doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv
@@ -31,7 +33,8 @@ pub struct Args {
     /// The dataset: a folder (with manifest.csv) or a JSON Lines file (.jsonl).
     #[arg(value_name = "DATASET")]
     pub dataset: PathBuf,
-    /// The service, http://HOST:PORT.
+    /// The service, http://HOST:PORT or https://HOST:PORT (with --ca). An answer 503
+    /// (the service busy; `Retry-After`) is retried, up to 5 attempts in all.
     #[arg(
         long,
         value_name = "URL",
@@ -39,6 +42,10 @@ pub struct Args {
         conflicts_with = "mqtt"
     )]
     pub to: Option<String>,
+    /// For an https:// service: the certificate(s) to trust, PEM — the service's own
+    /// certificate (self-signed) or the CA that signed it. Only these are trusted.
+    #[arg(long, value_name = "FILE", requires = "to")]
+    pub ca: Option<PathBuf>,
     /// Publish to this MQTT broker instead, mqtt://HOST[:PORT] or mqtts://HOST[:PORT].
     #[arg(long, value_name = "URL")]
     pub mqtt: Option<String>,
@@ -93,7 +100,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             topic: args.topic.clone(),
             auth: args.login.auth()?,
         },
-        (None, None) => anyhow::bail!("give --to http://HOST:PORT or --mqtt URL"),
+        (None, None) => anyhow::bail!("give --to http(s)://HOST:PORT or --mqtt URL"),
     };
     let cfg = ReplayConfig {
         target,
@@ -102,6 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         repeat: args.repeat,
         timeout_s: args.timeout,
         token: super::token::api_token(args.token_file.as_deref())?,
+        ca: args.ca.clone(),
     };
     cfg.check()?;
     let opts = ReadOptions::default();

@@ -100,6 +100,12 @@ pub enum StoreError {
         /// The name.
         name: String,
     },
+    /// The writer's queue is full: nothing was stored; retry later.
+    #[error("the database writer has {queue} writes waiting (its queue is full); retry later")]
+    Busy {
+        /// The queue's bound.
+        queue: usize,
+    },
 }
 
 /// Why a group-commit transaction failed.

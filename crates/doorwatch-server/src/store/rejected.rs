@@ -228,7 +228,8 @@ mod tests {
     #[test]
     fn only_the_newest_dead_letters_are_kept() {
         let path = temp("rejected-bound");
-        let store = Store::open(&path, false, 256, None).expect("open");
+        // A queue that holds every write at once (the default bound is 1024).
+        let store = Store::open_bounded(&path, false, 256, None, 20_000).expect("open");
         let extra = 7;
         let total = MAX_REJECTED_ROWS + extra;
         let answers: Vec<_> = (0..total)

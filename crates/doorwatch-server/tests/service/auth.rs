@@ -439,8 +439,9 @@ fn no_auth_is_refused_off_loopback() {
     };
     let e = cfg.check().expect_err("refused");
     assert!(e.to_string().contains("loopback"), "{e}");
-    let on = ServiceConfig { auth: true, ..cfg };
-    assert!(on.check().is_ok());
+    let mut on = ServiceConfig { auth: true, ..cfg };
+    on.transport.insecure_http = true; // plain HTTP off loopback: behind a TLS proxy
+    assert!(on.check().is_ok(), "{:?}", on.check());
     let v: Value = serde_json::to_value(&on).expect("config");
     assert_eq!(v["auth"], true, "on by default in files too");
 }

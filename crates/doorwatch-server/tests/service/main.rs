@@ -14,3 +14,4 @@ mod learn;
 mod mqtt;
 mod mqtt_secure;
 mod openapi;
+mod transport;

@@ -187,6 +187,7 @@ fn the_right_login_over_mqtts_stores_and_a_wrong_one_is_a_clear_start_error() {
         repeat: 1,
         timeout_s: 10.0,
         token: None,
+        ca: None,
     };
     let report = replay(&ops, &target(&good), None, &|_| {}).expect("replay over TLS");
     assert_eq!((report.accepted, report.failed), (6, 0), "{report:?}");
