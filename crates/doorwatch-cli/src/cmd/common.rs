@@ -311,3 +311,17 @@ pub(crate) fn print_model_summary(model: &DoorModel, out: &std::path::Path) {
     }
     println!("wrote {}", out.display());
 }
+
+/// What a streaming run (`--out`, or an archive) accepts: a row format (CSV or JSON
+/// Lines) and a checkpoint interval of seconds ≥ 0.
+pub fn check_streaming(format: Format, checkpoint: f64) -> anyhow::Result<()> {
+    if !matches!(format, Format::Csv | Format::Jsonl) {
+        bail!(
+            "archives and --out stream their rows: use --format csv or --format jsonl (not {format:?})"
+        );
+    }
+    if !(checkpoint.is_finite() && checkpoint >= 0.0) {
+        bail!("--checkpoint: expected seconds ≥ 0, found {checkpoint}");
+    }
+    Ok(())
+}

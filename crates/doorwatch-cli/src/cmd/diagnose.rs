@@ -1,8 +1,8 @@
 //! `doorwatch diagnose`: one diagnosis per operation with a trained model.
 
 use super::common::{
-    Format, csv_field, describe_skip, load_model, note_unread, num, open_source, parse_method,
-    report_skipped, with_threads,
+    Format, check_streaming, csv_field, describe_skip, load_model, note_unread, num, open_source,
+    parse_method, report_skipped, with_threads,
 };
 use crate::fleet::{self, Rows, Tally};
 use anyhow::bail;
@@ -272,18 +272,7 @@ fn run_streaming(
     opts: &ReadOptions,
     model: &DoorModel,
 ) -> anyhow::Result<()> {
-    if !matches!(args.format, Format::Csv | Format::Jsonl) {
-        bail!(
-            "archives and --out stream their rows: use --format csv or --format jsonl (not {:?})",
-            args.format
-        );
-    }
-    if !(args.checkpoint.is_finite() && args.checkpoint >= 0.0) {
-        bail!(
-            "--checkpoint: expected seconds ≥ 0, found {}",
-            args.checkpoint
-        );
-    }
+    check_streaming(args.format, args.checkpoint)?;
     note_unread(source);
     // The model's own serialisation (settings, references, limits, rules) and the
     // method chosen: a resumed run must use the same model.
