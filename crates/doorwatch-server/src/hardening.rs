@@ -1,6 +1,6 @@
 //! What every answer carries and every request must pass, whatever its route: security
 //! headers (a Content-Security-Policy that allows no inline script and no framing,
-//! `nosniff`, no referrer) and, with `--allowed-host`, a check of the `Host` header
+//! `nosniff`, no referrer to other sites) and, with `--allowed-host`, a check of the `Host` header
 //! against DNS rebinding (a page of another site that resolves its own name to this
 //! service's address cannot talk to it: its requests carry its own host name).
 
@@ -67,7 +67,7 @@ pub async fn harden(State(service): State<Arc<Service>>, req: Request, next: Nex
     h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
     h.insert(
         header::REFERRER_POLICY,
-        HeaderValue::from_static("no-referrer"),
+        HeaderValue::from_static("same-origin"),
     );
     if service.access.secure {
         h.insert(

@@ -425,7 +425,7 @@ fn answers_carry_security_headers_and_foreign_hosts_are_refused() {
     let csp = header(&h, "content-security-policy");
     assert!(csp[0].contains("script-src 'self'") && !csp[0].contains("unsafe-inline"));
     assert_eq!(header(&h, "x-frame-options"), ["DENY"]);
-    assert_eq!(header(&h, "referrer-policy"), ["no-referrer"]);
+    assert_eq!(header(&h, "referrer-policy"), ["same-origin"]);
 }
 
 #[test]

@@ -305,3 +305,68 @@ fn the_dashboard_shows_the_fleet_opens_a_trend_and_updates_live() {
     driver.wait_for("a.filter.on[href='/alarms?state=closed']", 20.0);
     assert!(driver.find("tr.alarm").is_none(), "no closed alarm yet");
 }
+
+/// With authentication on: a page sends to the sign-in form, a token with `read` and
+/// `maintain` signs in, and the alarm form's script carries the session's CSRF token —
+/// a real click acknowledges the alarm (without the header the API would answer 403).
+#[test]
+fn a_maintainer_signs_in_and_acknowledges_an_alarm() {
+    use doorwatch_server::auth::{Scope, Scopes};
+    let s = TestServer::start_with("browser-auth", |c| c.auth = true);
+    let tokens = doorwatch_server::store::Tokens::open(&s.db()).expect("tokens");
+    let (_, ingest) = tokens
+        .create("train", Scopes::of(&[Scope::Ingest]), None)
+        .expect("ingest token");
+    let (_, desk) = tokens
+        .create("desk", Scopes::of(&[Scope::Read, Scope::Maintain]), None)
+        .expect("desk token");
+    for k in 0..3 {
+        let req = ureq::http::Request::builder()
+            .method("POST")
+            .uri(format!("{}/api/v1/operations", s.url))
+            .header("content-type", "application/json")
+            .header("authorization", format!("Bearer {ingest}"))
+            .body(body(&operation("T01-D3", &format!("{k}"), 200, 2.5)))
+            .expect("request");
+        assert_eq!(send_request(req).status, 201);
+    }
+    let driver = Driver::start();
+    driver.go(&format!("{}/alarms", s.url));
+    let field = driver.wait_for("form.login input[name=token]", 20.0);
+    assert!(
+        driver.current().contains("/login?next=%2Falarms"),
+        "{}",
+        driver.current()
+    );
+    wd(
+        "POST",
+        &driver.url(&format!("/element/{field}/value")),
+        Some(json!({"text": desk})),
+    );
+    let submit = driver.wait_for("form.login button", 5.0);
+    driver.click(&submit);
+    // A refused sign-in stays on the form with its reason.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while driver.current().contains("/login") {
+        if let Some(e) = driver.find("p.error") {
+            panic!("sign-in refused: {}", driver.text(&e));
+        }
+        assert!(Instant::now() < deadline, "still on {}", driver.current());
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let button = driver.wait_for("tr.alarm.open form.act button", 20.0);
+    driver.click(&button);
+    driver.wait_for("tr.alarm.acknowledged", 20.0);
+    let a = send_request(
+        ureq::http::Request::builder()
+            .uri(format!("{}/api/v1/alarms?door=T01-D3", s.url))
+            .header("authorization", format!("Bearer {desk}"))
+            .body(Vec::new())
+            .expect("request"),
+    );
+    assert_eq!(a.json[0]["state"], "acknowledged", "{}", a.text);
+    assert_eq!(
+        a.json[0]["acknowledged"]["by"], "desk",
+        "the token name by default"
+    );
+}
