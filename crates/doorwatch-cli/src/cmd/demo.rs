@@ -7,7 +7,9 @@ use crate::evaluation::{
 use crate::report;
 use anyhow::{Context, bail};
 use doorwatch::diagnose::TrainConfig;
-use doorwatch::sim::{PlanOptions, SimConfig, Simulator, door_ids, write_dataset};
+use doorwatch::sim::{
+    FleetPlan, PlanOptions, SimConfig, Simulator, door_ids, write_dataset, write_fleet_dataset,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -22,9 +24,12 @@ The paper's experiment (section 5), on doorwatch's simulated test rig (docs/simu
      motor wear) to show that they come out `unknown`;
   3. train (doorwatch train), diagnose and evaluate (doorwatch evaluate) with every \
      identification method, print the paper's Table 7 beside ours, and write the HTML \
-     report.
+     report;
+  4. simulate a fleet history (12 doors over 30 days: door-to-door spread, winter \
+     temperatures, faults growing over weeks, repairs) and evaluate it with per-door \
+     state beside the static model (doorwatch evaluate on a history).
 
-Everything is left in the output folder: train/, test/, unknown/ (datasets), model.json, \
+Everything is left in the output folder: train/, test/, unknown/, fleet/ (datasets), model.json, \
 report/index.html, and the printed tables in summary.txt. The same seed gives the same \
 data and the same tables. --quick runs small sizes (about 10 s) for a smoke test. The method, the \
 choices behind the defaults and the measured figures are in docs/pipeline.md.
@@ -203,6 +208,37 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
         &ev.records,
         &ev.samples,
     )?;
+
+    println!("\n4. a fleet history: per-door state against the rig-trained (static) model:");
+    let fleet_dir = out.join("fleet");
+    let (trains, doors, days) = if args.quick { (1, 4, 12) } else { (2, 6, 30) };
+    let mut fcfg = SimConfig::default();
+    fcfg.fleet.trains = trains;
+    fcfg.fleet.doors_per_train = doors;
+    fcfg.fleet.days = days;
+    let plan = FleetPlan::build(&fcfg, args.seed.wrapping_add(3)).context("fleet plan")?;
+    let fsim = Simulator::new(fcfg).context("simulator")?;
+    let pb = progress(plan.operations.len() as u64, "fleet");
+    let fsum = write_fleet_dataset(&fsim, &plan, &fleet_dir, true, &|n| {
+        pb.set_position(n as u64)
+    })
+    .context("simulating the fleet")?;
+    pb.finish_and_clear();
+    println!(
+        "  {} operations of {} doors over {days} days ({})",
+        fsum.operations,
+        trains * doors,
+        fleet_dir.display()
+    );
+    let (fsrc, fopts) = open_source(&fleet_dir, false)?;
+    let (per_door, fixed, _) = super::history::fleet_evaluation(
+        model.clone(),
+        &fsrc,
+        &fopts,
+        &super::history::HistoryArgs::default(),
+        None,
+    )?;
+    let fleet_table = super::history::fleet_text(&per_door, &fixed);
     let t_all = started.elapsed().as_secs_f64();
 
     let e = &ev.evaluation;
@@ -234,11 +270,17 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
     );
     s.push_str(&confusion_text(u, &u.primary));
     let _ = writeln!(s, "{}", detection_text(u));
+    let _ = writeln!(
+        s,
+        "\na fleet history ({} doors, {days} days, door-to-door spread, winter temperatures, growing faults):",
+        trains * doors
+    );
+    s.push_str(&fleet_table);
     let summary_path = out.join("summary.txt");
     std::fs::write(&summary_path, &s)?;
     println!("{s}");
     println!(
-        "done in {t_all:.1} s (simulation {t_sim:.1} s). Left in {}:\n  train/ test/ unknown/  datasets\n  model.json             the trained model\n  report/index.html      plots and tables\n  summary.txt            the tables above\n\nNext:\n  doorwatch evaluate {} --model {} --report my-report\n  doorwatch serve --model {}",
+        "done in {t_all:.1} s (simulation {t_sim:.1} s). Left in {}:\n  train/ test/ unknown/ fleet/  datasets\n  model.json             the trained model\n  report/index.html      plots and tables\n  summary.txt            the tables above\n\nNext:\n  doorwatch evaluate {} --model {} --report my-report\n  doorwatch serve --model {}",
         out.display(),
         test.display(),
         model_path.display(),

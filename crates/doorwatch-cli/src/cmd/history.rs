@@ -51,6 +51,18 @@ pub struct HistoryArgs {
     pub commissioning_ops: usize,
 }
 
+impl Default for HistoryArgs {
+    /// The command line's defaults.
+    fn default() -> Self {
+        HistoryArgs {
+            history: HistoryMode::Auto,
+            events: None,
+            calibrate: CalibrateMode::Auto,
+            commissioning_ops: 20,
+        }
+    }
+}
+
 impl HistoryArgs {
     /// The history settings.
     pub fn config(&self) -> HistoryConfig {
@@ -412,6 +424,36 @@ pub fn evaluate(
     answers: Option<&Path>,
     json: bool,
 ) -> anyhow::Result<()> {
+    let (per_door, fixed, model) = fleet_evaluation(model, source, opts, args, answers)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "per_door": per_door,
+                "static": fixed,
+                "calibration": model.calibration(),
+            }))?
+        );
+        return Ok(());
+    }
+    println!("{}", fleet_text(&per_door, &fixed));
+    Ok(())
+}
+
+/// A history with answers diagnosed with per-door state and by the static model: the
+/// fleet figures of each (per-door, static) and the model used (calibrated if it had
+/// no calibration and `args.calibrate` allows). Shared by `evaluate` and `demo`.
+pub fn fleet_evaluation(
+    model: DoorModel,
+    source: &Source,
+    opts: &ReadOptions,
+    args: &HistoryArgs,
+    answers: Option<&Path>,
+) -> anyhow::Result<(
+    doorwatch::door::FleetFigures,
+    doorwatch::door::FleetFigures,
+    DoorModel,
+)> {
     use doorwatch::door::{FleetRow, fleet_figures};
     let answers = super::common::read_answers(source, answers)?
         .context("a history's fleet figures need answers (answers.csv or --answers FILE)")?;
@@ -464,19 +506,7 @@ pub fn evaluate(
     }
     let per_door = fleet_figures(&rows, 0.3);
     let fixed = fleet_figures(&static_rows, 0.3);
-    if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({
-                "per_door": per_door,
-                "static": fixed,
-                "calibration": model.calibration(),
-            }))?
-        );
-        return Ok(());
-    }
-    println!("{}", fleet_text(&per_door, &fixed));
-    Ok(())
+    Ok((per_door, fixed, model))
 }
 
 /// The fleet figures as text, per-door beside static.

@@ -349,9 +349,28 @@ fn demo_quick_runs_end_to_end() {
         "train/manifest.csv",
         "test/manifest.csv",
         "unknown/manifest.csv",
+        "fleet/manifest.csv",
+        "fleet/events.csv",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // The fleet part: per-door state beside the static model, whose false alarms on a
+    // cold, spread fleet are far more.
+    let summary = std::fs::read_to_string(out.join("summary.txt")).expect("summary");
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("false alarms after commissioning"))
+        .unwrap_or_else(|| panic!("no fleet figures in:\n{summary}"));
+    let rates: Vec<f64> = line
+        .split('(')
+        .skip(1)
+        .filter_map(|p| p.split(" %").next()?.trim().parse().ok())
+        .collect();
+    assert_eq!(rates.len(), 2, "{line}");
+    assert!(
+        rates[0] <= 2.0 && rates[1] >= 10.0 * rates[0].max(1.0),
+        "{line}"
+    );
     // A folder that is not a demo is never overwritten.
     let foreign = dir.join("foreign");
     std::fs::create_dir_all(&foreign).unwrap();
