@@ -12,6 +12,7 @@ service, so the same numbers)::
 - `Model`, `Diagnosis`, `Diagnoses`: a trained model and its diagnoses
   (`diagnose_many` runs on all cores without the GIL).
 - `estimate`: J, alpha, beta of one stroke (LIF + least squares).
+- `PCAMonitor`: PCA fault detection (SPE, T², φ), scikit-learn-like.
 
 Errors of the library are raised as `DoorwatchError` (a `ValueError`) with the
 library's message.
@@ -29,6 +30,7 @@ from ._doorwatch import (
     estimate,
     read_dataset,
 )
+from .pca import PCAMonitor
 
 __all__ = [
     "Diagnoses",
@@ -37,6 +39,7 @@ __all__ = [
     "Estimate",
     "Model",
     "Operation",
+    "PCAMonitor",
     "Stroke",
     "__version__",
     "estimate",

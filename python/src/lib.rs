@@ -11,6 +11,7 @@ mod diagnose;
 mod errors;
 mod estimate;
 mod frame;
+mod pca;
 
 use pyo3::prelude::*;
 
@@ -29,5 +30,6 @@ fn _doorwatch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<diagnose::Diagnoses>()?;
     m.add_class::<estimate::Estimate>()?;
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
+    m.add_class::<pca::PyPcaModel>()?;
     Ok(())
 }
