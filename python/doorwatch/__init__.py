@@ -12,6 +12,7 @@ service, so the same numbers)::
 - `Model`, `Diagnosis`, `Diagnoses`: a trained model and its diagnoses
   (`diagnose_many` runs on all cores without the GIL).
 - `estimate`: J, alpha, beta of one stroke (LIF + least squares).
+- `simulate`: operations of the test rig (the door simulator), in memory.
 - `PCAMonitor`: PCA fault detection (SPE, T², φ), scikit-learn-like.
 
 Errors of the library are raised as `DoorwatchError` (a `ValueError`) with the
@@ -29,6 +30,7 @@ from ._doorwatch import (
     __version__,
     estimate,
     read_dataset,
+    simulate,
 )
 from .pca import PCAMonitor
 
@@ -44,4 +46,5 @@ __all__ = [
     "__version__",
     "estimate",
     "read_dataset",
+    "simulate",
 ]

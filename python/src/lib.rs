@@ -12,6 +12,7 @@ mod errors;
 mod estimate;
 mod frame;
 mod pca;
+mod sim;
 
 use pyo3::prelude::*;
 
@@ -31,5 +32,6 @@ fn _doorwatch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<estimate::Estimate>()?;
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
     m.add_class::<pca::PyPcaModel>()?;
+    m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     Ok(())
 }

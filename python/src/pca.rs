@@ -44,6 +44,9 @@ fn parse<T: std::str::FromStr<Err = String>>(name: &str, v: &str) -> PyResult<T>
         .map_err(|e: String| PyValueError::new_err(format!("{name}: {e}")))
 }
 
+/// The statistics (N × 3) and the flags (N × 4) of scored rows.
+type Scored<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<bool>>);
+
 /// A fitted PCA monitoring model (internal: use `doorwatch.PCAMonitor`).
 #[pyclass(module = "doorwatch", frozen, name = "_PcaModel")]
 pub struct PyPcaModel {
@@ -104,11 +107,7 @@ impl PyPcaModel {
 
     /// Scores the rows of `x`: (stats N × 3 [spe, t2, phi], flags N × 4 [spe_exceeded,
     /// t2_exceeded, phi_exceeded, fault]).
-    fn score<'py>(
-        &self,
-        py: Python<'py>,
-        x: &Bound<'py, PyAny>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<bool>>)> {
+    fn score<'py>(&self, py: Python<'py>, x: &Bound<'py, PyAny>) -> PyResult<Scored<'py>> {
         let (data, n, m) = matrix(x, "X")?;
         self.check_width(m)?;
         let stats = py
