@@ -9,7 +9,7 @@ service, so the same numbers)::
     df = model.diagnose_many(ops).to_pandas()     # columns of `doorwatch diagnose`
 
 - `Stroke`, `Operation`, `read_dataset`: the interchange format (docs/format.md).
-- `Model`, `Diagnosis`, `Diagnoses`: a trained model and its diagnoses
+- `train`, `Model`, `Diagnosis`, `Diagnoses`: a trained model and its diagnoses
   (`diagnose_many` runs on all cores without the GIL).
 - `estimate`: J, alpha, beta of one stroke (LIF + least squares).
 - `simulate`: operations of the test rig (the door simulator), in memory.
@@ -31,6 +31,7 @@ from ._doorwatch import (
     estimate,
     read_dataset,
     simulate,
+    train,
 )
 from .pca import PCAMonitor
 
@@ -47,4 +48,5 @@ __all__ = [
     "estimate",
     "read_dataset",
     "simulate",
+    "train",
 ]

@@ -50,6 +50,11 @@ impl Model {
         self.inner.to_json()
     }
 
+    /// Writes the model file (what `doorwatch train --out` writes).
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        py.detach(|| self.inner.save(&path)).map_err(lib_err)
+    }
+
     /// The identification method in use.
     #[getter]
     fn method(&self) -> &'static str {
@@ -107,6 +112,11 @@ impl Model {
 }
 
 impl Model {
+    /// A trained model as the Python object.
+    pub fn from_inner(inner: DoorModel) -> Self {
+        Self { inner }
+    }
+
     fn with_method(mut inner: DoorModel, method: Option<&str>) -> PyResult<Self> {
         if let Some(m) = method {
             let m: Method = m

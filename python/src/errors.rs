@@ -12,9 +12,9 @@ create_exception!(
      the message is the library's."
 );
 
-/// Any displayable library error as a `DoorwatchError` with its full message (the
-/// error's `source()` chain is joined with `: `).
-pub fn lib_err(e: impl std::error::Error) -> PyErr {
+/// A library error's full message: the error and its `source()` chain, joined with
+/// `: ` (a cause already in the message is not repeated).
+pub fn message(e: &dyn std::error::Error) -> String {
     let mut msg = e.to_string();
     let mut src = e.source();
     while let Some(s) = src {
@@ -25,5 +25,10 @@ pub fn lib_err(e: impl std::error::Error) -> PyErr {
         }
         src = s.source();
     }
-    DoorwatchError::new_err(msg)
+    msg
+}
+
+/// Any library error as a `DoorwatchError` with its full message.
+pub fn lib_err(e: impl std::error::Error) -> PyErr {
+    DoorwatchError::new_err(message(&e))
 }

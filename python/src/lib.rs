@@ -1,7 +1,7 @@
 //! `doorwatch._doorwatch`: the extension module of the Python package `doorwatch`.
 //!
 //! Thin bindings over the `doorwatch` library: the data types (`Stroke`, `Operation`,
-//! `read_dataset`), the trained model (`Model`, `Diagnosis`, `Diagnoses`) and the
+//! `read_dataset`), the trained model (`train`, `Model`, `Diagnosis`, `Diagnoses`) and the
 //! estimator (`estimate`). Library errors become `doorwatch.DoorwatchError` (a subclass
 //! of `ValueError`) with the library's message; bad arguments become `ValueError` or
 //! `TypeError` naming the argument.
@@ -13,6 +13,7 @@ mod estimate;
 mod frame;
 mod pca;
 mod sim;
+mod train;
 
 use pyo3::prelude::*;
 
@@ -33,5 +34,6 @@ fn _doorwatch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
     m.add_class::<pca::PyPcaModel>()?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(train::train, m)?)?;
     Ok(())
 }

@@ -99,3 +99,33 @@ def test_model_errors_are_exceptions_with_the_message(data, tmp_path):
         dw.Model.load(data / "model.json", method="nonsense")
     text = (data / "model.json").read_text()
     assert dw.Model.from_json(text).to_json() == dw.Model.load(data / "model.json").to_json()
+
+
+@pytest.mark.parametrize("kw,flags", [
+    ({}, []),
+    ({"method": "centroid", "alpha": 0.995, "components": "fixed:3", "rule": "phi"},
+     ["--method", "centroid", "--alpha", 0.995, "--components", "fixed:3", "--rule", "phi"]),
+])
+def test_train_equals_the_cli(data, tmp_path, kw, flags):
+    run_cli("train", data / "train", "--out", tmp_path / "cli.json", *flags)
+    want = (tmp_path / "cli.json").read_text()
+    model = dw.train(data / "train", **kw)
+    model.save(tmp_path / "py.json")
+    assert (tmp_path / "py.json").read_text() == want
+    # From operations in memory, with the dataset's torque constant given.
+    ops = dw.read_dataset(data / "train")
+    k = dw.Model.load(tmp_path / "cli.json").torque_constant
+    assert dw.train(ops, torque_constant=k, **kw).to_json() + "\n" == want
+
+
+def test_train_errors(data):
+    with pytest.raises(TypeError, match="dataset"):
+        dw.train(42)
+    with pytest.raises(ValueError, match="torque_constant"):
+        dw.train(data / "train", torque_constant=-1.0)
+    with pytest.raises(ValueError, match="method"):
+        dw.train(data / "train", method="guess")
+    unlabelled = [dw.Operation(o.operation_id, o.door_id, o.profile_s, o.open, o.close)
+                  for o in dw.read_dataset(data / "test")]
+    with pytest.raises(dw.DoorwatchError):
+        dw.train(unlabelled)
