@@ -129,3 +129,30 @@ def test_train_errors(data):
                   for o in dw.read_dataset(data / "test")]
     with pytest.raises(dw.DoorwatchError):
         dw.train(unlabelled)
+
+
+def test_diagnose_many_releases_the_gil(data):
+    """Another Python thread runs while diagnose_many works: holding the GIL, no
+    iteration of it could fall in the middle of the call."""
+    import time
+
+    model = dw.Model.load(data / "model.json")
+    ops = dw.read_dataset(data / "test") * 500
+    stamps, done = [], threading.Event()
+
+    def spin():
+        while not done.is_set():
+            stamps.append(time.perf_counter())
+
+    t = threading.Thread(target=spin)
+    t.start()
+    try:
+        start = time.perf_counter()
+        model.diagnose_many(ops)
+        end = time.perf_counter()
+    finally:
+        done.set()
+        t.join()
+    lo, hi = start + 0.3 * (end - start), start + 0.7 * (end - start)
+    assert end - start > 0.02, "too fast to tell"
+    assert any(lo < s < hi for s in stamps)
