@@ -67,6 +67,10 @@ class Operation:
 def read_dataset(path: _Path) -> list[Operation]:
     """Every operation of a dataset folder or JSON Lines file, in order."""
 
+def dataset_members(path: _Path) -> list[tuple[str, PathLike[str]]]:
+    """The datasets of an archive as (name, path) in the CLI's order and naming; a single
+    dataset gives [("", path)]."""
+
 def simulate(
     operations: int = 120,
     *,
@@ -141,6 +145,7 @@ class Model:
     def from_json(text: str, method: Optional[str] = None) -> Model: ...
     def to_json(self) -> str: ...
     def save(self, path: _Path) -> None: ...
+    def __reduce__(self) -> tuple[Any, tuple[str, str]]: ...
     @property
     def method(self) -> str: ...
     @property

@@ -249,3 +249,24 @@ pub fn read_dataset(py: Python<'_>, path: PathBuf) -> PyResult<Vec<Operation>> {
         .operations;
     Ok(ops.into_iter().map(|inner| Operation { inner }).collect())
 }
+
+/// The datasets of a source, as `doorwatch diagnose` names them: `[(name, path)]`, for a
+/// fleet archive (a folder of datasets) its members in name order with their paths
+/// relative to the archive (`/`-separated), for a single dataset (folder or JSON Lines)
+/// `[("", path)]`.
+#[pyfunction]
+pub fn dataset_members(py: Python<'_>, path: PathBuf) -> PyResult<Vec<(String, PathBuf)>> {
+    py.detach(|| {
+        let opts = ReadOptions::default();
+        let source = Source::open(&path, &opts)?;
+        Ok(match source.as_archive() {
+            Some(a) => a
+                .members()
+                .iter()
+                .map(|m| (m.name().to_string(), m.source().path().to_path_buf()))
+                .collect(),
+            None => vec![(String::new(), path.clone())],
+        })
+    })
+    .map_err(|e: doorwatch::dataset::DatasetError| lib_err(e))
+}

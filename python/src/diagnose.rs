@@ -50,6 +50,16 @@ impl Model {
         self.inner.to_json()
     }
 
+    /// Pickling (Dask, multiprocessing): the model's JSON and its method.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String))> {
+        let m = slf.get();
+        let from_json = slf.get_type().getattr("from_json")?;
+        Ok((
+            from_json,
+            (m.inner.to_json(), m.inner.method().as_str().to_string()),
+        ))
+    }
+
     /// Writes the model file (what `doorwatch train --out` writes).
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         py.detach(|| self.inner.save(&path)).map_err(lib_err)

@@ -27,6 +27,7 @@ fn _doorwatch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<data::Stroke>()?;
     m.add_class::<data::Operation>()?;
     m.add_function(wrap_pyfunction!(data::read_dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(data::dataset_members, m)?)?;
     m.add_class::<diagnose::Model>()?;
     m.add_class::<diagnose::Diagnosis>()?;
     m.add_class::<diagnose::Diagnoses>()?;

@@ -21,11 +21,11 @@ def cli_frame(*args):
     return pd.read_csv(io.StringIO(text), dtype=str, keep_default_na=False)
 
 
-def assert_same(df, want):
+def assert_same(df, want, extra_text=()):
     assert list(df.columns) == list(want.columns)
     assert len(df) == len(want)
     for c in want.columns:
-        if c in TEXT:
+        if c in TEXT or c in extra_text:
             assert df[c].tolist() == want[c].tolist(), c
         else:
             w = np.array([float(x) if x != "" else np.nan for x in want[c]])
@@ -156,3 +156,14 @@ def test_diagnose_many_releases_the_gil(data):
     lo, hi = start + 0.3 * (end - start), start + 0.7 * (end - start)
     assert end - start > 0.02, "too fast to tell"
     assert any(lo < s < hi for s in stamps)
+
+
+def test_to_arrow_has_the_same_columns(data):
+    pa = pytest.importorskip("pyarrow")
+    model = dw.Model.load(data / "model.json")
+    r = model.diagnose_many(dw.read_dataset(data / "bad"))
+    t = r.to_arrow()
+    assert isinstance(t, pa.Table) and t.column_names == dw.Diagnoses.columns()
+    df = r.to_pandas()
+    assert t.column("verdict").to_pylist() == df["verdict"].tolist()
+    assert np.array_equal(t.column("spe").to_numpy(), df["spe"].to_numpy(), equal_nan=True)
