@@ -10,6 +10,11 @@ use std::path::PathBuf;
 /// The most samples a stroke built from Python may have (10 M: 4 columns of 80 MB).
 pub const MAX_STROKE_SAMPLES: usize = 10_000_000;
 
+/// A Python-style repr of a string (`'text'`, quotes and backslashes escaped).
+pub fn py_str(s: &str) -> String {
+    format!("'{}'", s.replace('\\', "\\\\").replace('\'', "\\'"))
+}
+
 /// One column from a 1-D float64 numpy array or a sequence of floats; a `ValueError`
 /// naming the column otherwise.
 fn column(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
@@ -222,13 +227,17 @@ impl Operation {
     }
 
     fn __repr__(&self) -> String {
+        let label = self
+            .inner
+            .label
+            .as_deref()
+            .map_or_else(|| "None".to_string(), py_str);
         format!(
-            "Operation(operation_id={:?}, door_id={:?}, profile_s={}, label={:?}, \
+            "Operation(operation_id={}, door_id={}, profile_s={}, label={label}, \
              open={} samples, close={} samples)",
-            self.inner.operation_id,
-            self.inner.door_id,
+            py_str(&self.inner.operation_id),
+            py_str(&self.inner.door_id),
             self.inner.profile_s,
-            self.inner.label,
             self.inner.strokes.open.len(),
             self.inner.strokes.close.len()
         )

@@ -1,6 +1,6 @@
 //! `Model` (a trained `doorwatch train` model), `Diagnosis` and `Diagnoses`.
 
-use crate::data::Operation;
+use crate::data::{Operation, py_str};
 use crate::errors::lib_err;
 use crate::frame;
 use doorwatch::diagnose::{DoorModel, Method, Scratch};
@@ -113,10 +113,11 @@ impl Model {
     }
 
     fn __repr__(&self) -> String {
+        let classes: Vec<String> = self.inner.classes().iter().map(|c| py_str(c)).collect();
         format!(
-            "Model(method={:?}, classes={:?})",
-            self.inner.method().as_str(),
-            self.inner.classes()
+            "Model(method={}, classes=[{}])",
+            py_str(self.inner.method().as_str()),
+            classes.join(", ")
         )
     }
 }
@@ -236,10 +237,10 @@ impl Diagnosis {
     }
     fn __repr__(&self) -> String {
         format!(
-            "Diagnosis(operation_id={:?}, verdict={:?}, class={:?})",
-            self.inner.operation_id,
-            self.inner.verdict.as_str(),
-            self.inner.class
+            "Diagnosis(operation_id={}, verdict={}, class={})",
+            py_str(&self.inner.operation_id),
+            py_str(self.inner.verdict.as_str()),
+            py_str(&self.inner.class)
         )
     }
 }

@@ -100,3 +100,13 @@ def test_operation_from_strokes():
         dw.Operation("op1", "D1", -1.0, s, s)
     with pytest.raises(ValueError, match="started_at"):
         dw.Operation("op1", "D1", 3.0, s, s, started_at="yesterday")
+
+
+def test_reprs_are_python_style():
+    s = dw.Stroke(*columns())
+    op = dw.Operation("it's", "D1", 3.0, s, s, label="normal")
+    assert repr(op) == ("Operation(operation_id='it\\'s', door_id='D1', profile_s=3, "
+                        "label='normal', open=60 samples, close=60 samples)")
+    assert "label=None" in repr(dw.Operation("a", "D1", 3.0, s, s))
+    t = columns()[0]
+    assert repr(s) == f"Stroke(60 samples, {float(t[-1] - t[0])!r} s)"
