@@ -16,7 +16,8 @@ class DoorwatchError(ValueError):
 
 class Stroke:
     """One stroke: four float64 columns of equal length (≥ 50 samples, finite, time
-    strictly increasing). A `ValueError` names the column that breaks a rule."""
+    strictly increasing). A `ValueError` names the column that breaks a rule. The
+    columns come back as read-only arrays over the stroke's memory (no copy)."""
 
     def __init__(
         self, time_s: _Column, current_a: _Column, voltage_v: _Column, angle_rad: _Column

@@ -2,6 +2,7 @@
 
 use crate::errors::lib_err;
 use doorwatch::dataset::{ReadOptions, Source};
+use numpy::ndarray::ArrayView1;
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -53,12 +54,23 @@ fn column(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
     Ok(v)
 }
 
+/// A read-only numpy view of one of `owner`'s columns: no copy; the array keeps the
+/// stroke alive (it is the array's base).
+fn view<'py>(owner: &Bound<'py, Stroke>, col: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    let v = ArrayView1::from(col);
+    // SAFETY: `Stroke` is frozen: its vectors are never modified nor reallocated while
+    // it lives, and it lives as long as the array, whose base it is.
+    let a = unsafe { PyArray1::borrow_from_array(&v, owner.clone().into_any()) };
+    let ro = a.readwrite().make_nonwriteable();
+    (*ro).clone()
+}
+
 /// One stroke (an opening or a closing) of a door: four columns of equal length.
 ///
 /// `Stroke(time_s, current_a, voltage_v, angle_rad)` takes 1-D float64 numpy arrays (or
-/// sequences of floats) and checks the format's rules: equal lengths, at least 50
+/// sequences of floats), copied once, and checks the format's rules: equal lengths, at least 50
 /// samples, finite values, strictly increasing time. A `ValueError` names the column
-/// (and the sample) that breaks one. The attributes return numpy arrays (copies).
+/// (and the sample) that breaks one. The attributes are read-only numpy arrays over the stroke's memory (no copy).
 #[pyclass(module = "doorwatch", frozen)]
 #[derive(Clone)]
 pub struct Stroke {
@@ -86,28 +98,28 @@ impl Stroke {
         Ok(Self { inner })
     }
 
-    /// Time from the start of the stroke, s.
+    /// Time from the start of the stroke, s. (read-only, without a copy)
     #[getter]
-    fn time_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.time_s)
+    fn time_s<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray1<f64>> {
+        view(slf, &slf.get().inner.time_s)
     }
 
-    /// Motor current, A.
+    /// Motor current, A. (read-only, without a copy)
     #[getter]
-    fn current_a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.current_a)
+    fn current_a<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray1<f64>> {
+        view(slf, &slf.get().inner.current_a)
     }
 
-    /// Armature voltage, V.
+    /// Armature voltage, V. (read-only, without a copy)
     #[getter]
-    fn voltage_v<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.voltage_v)
+    fn voltage_v<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray1<f64>> {
+        view(slf, &slf.get().inner.voltage_v)
     }
 
-    /// Encoder shaft angle, rad.
+    /// Encoder shaft angle, rad. (read-only, without a copy)
     #[getter]
-    fn angle_rad<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.angle_rad)
+    fn angle_rad<'py>(slf: &Bound<'py, Self>) -> Bound<'py, PyArray1<f64>> {
+        view(slf, &slf.get().inner.angle_rad)
     }
 
     /// Mean sample period, s (None with fewer than 2 samples).

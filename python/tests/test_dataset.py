@@ -110,3 +110,19 @@ def test_reprs_are_python_style():
     assert "label=None" in repr(dw.Operation("a", "D1", 3.0, s, s))
     t = columns()[0]
     assert repr(s) == f"Stroke(60 samples, {float(t[-1] - t[0])!r} s)"
+
+
+def test_stroke_columns_are_read_only_views_that_keep_the_stroke_alive():
+    t, i, v, a = columns()
+    s = dw.Stroke(t, i, v, a)
+    x, y = s.angle_rad, s.angle_rad
+    assert np.shares_memory(x, y) and not np.shares_memory(x, a)
+    assert not x.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        x[0] = 1.0
+    with pytest.raises(ValueError):
+        x.setflags(write=True)
+    del s, y
+    assert np.array_equal(x, a)
+    c = dw.simulate(1, seed=4)[0].close.current_a   # the operation and stroke are gone
+    assert c.dtype == np.float64 and np.isfinite(c).all() and len(c) > 50
