@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any, Optional, Union
 
-from ._doorwatch import Diagnoses, Model, dataset_members, read_dataset
+from ._doorwatch import Diagnoses, Model, dataset_members
 
 _GLOB = set("*?[")
 
@@ -43,8 +43,9 @@ def _meta():
 
 
 def _diagnose_member(name: str, path: str, model: Model):
-    """One partition: every operation of one dataset, in its order."""
-    df = model.diagnose_many(read_dataset(path)).to_pandas()
+    """One partition: every operation of one dataset, in its order (read and diagnosed
+    in the worker by the library's batch driver)."""
+    df = model.diagnose_dataset(path).to_pandas()
     df.insert(0, "dataset", [name] * len(df))
     return df
 

@@ -112,6 +112,17 @@ impl Model {
         Diagnoses { rows }
     }
 
+    /// Diagnoses every operation of a dataset folder, JSON Lines file or fleet archive
+    /// straight from disk (the library's batch driver, as `doorwatch diagnose`: bounded
+    /// memory, all cores, no GIL), in the source's order. A file that cannot be read
+    /// raises `DoorwatchError`.
+    fn diagnose_dataset(&self, py: Python<'_>, path: PathBuf) -> PyResult<Diagnoses> {
+        let rows = py
+            .detach(|| crate::stream::diagnose_source(&self.inner, &path))
+            .map_err(lib_err)?;
+        Ok(Diagnoses { rows })
+    }
+
     fn __repr__(&self) -> String {
         let classes: Vec<String> = self.inner.classes().iter().map(|c| py_str(c)).collect();
         format!(

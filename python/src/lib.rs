@@ -13,6 +13,7 @@ mod estimate;
 mod frame;
 mod pca;
 mod sim;
+mod stream;
 mod train;
 
 use pyo3::prelude::*;

@@ -48,6 +48,17 @@ def test_diagnose_many_equals_the_cli(data, dataset):
         assert np.isnan(df["spe"].iloc[0])
 
 
+@pytest.mark.parametrize("dataset", ["test", "bad"])
+def test_diagnose_dataset_from_disk_equals_the_cli(data, dataset, tmp_path):
+    model = dw.Model.load(data / "model.json")
+    want = cli_frame(data / dataset, "--model", data / "model.json")
+    assert_same(model.diagnose_dataset(data / dataset).to_pandas(), want)
+    run_cli("convert", data / dataset, "--to", tmp_path / "ops.jsonl")
+    assert_same(model.diagnose_dataset(tmp_path / "ops.jsonl").to_pandas(), want)
+    with pytest.raises(dw.DoorwatchError, match="missing"):
+        model.diagnose_dataset(tmp_path / "missing")
+
+
 def test_other_method_equals_the_cli(data):
     model = dw.Model.load(data / "model.json", method="centroid")
     assert model.method == "centroid" and "signature" in model.methods
