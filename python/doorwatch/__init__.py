@@ -14,6 +14,8 @@ service, so the same numbers)::
 - `estimate`: J, alpha, beta of one stroke (LIF + least squares).
 - `simulate`: operations of the test rig (the door simulator), in memory.
 - `PCAMonitor`: PCA fault detection (SPE, T², φ), scikit-learn-like.
+- `doorwatch.dask` (imported on its own, needs dask): `diagnose_archive` of a fleet
+  archive in Dask workers.
 
 Errors of the library are raised as `DoorwatchError` (a `ValueError`) with the
 library's message.
