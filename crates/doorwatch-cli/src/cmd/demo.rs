@@ -231,14 +231,24 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
         fleet_dir.display()
     );
     let (fsrc, fopts) = open_source(&fleet_dir, false)?;
-    let (per_door, fixed, _) = super::history::fleet_evaluation(
+    let fe = super::history::fleet_evaluation(
         model.clone(),
         &fsrc,
         &fopts,
         &super::history::HistoryArgs::default(),
         None,
     )?;
-    let fleet_table = super::history::fleet_text(&per_door, &fixed);
+    let fleet_table = super::history::fleet_text(&fe.per_door, &fe.fixed);
+    report::write_fleet(
+        &report_dir,
+        &format!(
+            "doorwatch demo, seed {} — fleet history {}",
+            args.seed,
+            fleet_dir.display()
+        ),
+        &fleet_table,
+        &fe.trends,
+    )?;
     let t_all = started.elapsed().as_secs_f64();
 
     let e = &ev.evaluation;
@@ -280,7 +290,7 @@ fn run_inner(args: Args) -> anyhow::Result<()> {
     std::fs::write(&summary_path, &s)?;
     println!("{s}");
     println!(
-        "done in {t_all:.1} s (simulation {t_sim:.1} s). Left in {}:\n  train/ test/ unknown/ fleet/  datasets\n  model.json             the trained model\n  report/index.html      plots and tables\n  summary.txt            the tables above\n\nNext:\n  doorwatch evaluate {} --model {} --report my-report\n  doorwatch serve --model {}",
+        "done in {t_all:.1} s (simulation {t_sim:.1} s). Left in {}:\n  train/ test/ unknown/ fleet/  datasets\n  model.json             the trained model\n  report/index.html      plots and tables (report/fleet.html: the fleet's trends)\n  summary.txt            the tables above\n\nNext:\n  doorwatch evaluate {} --model {} --report my-report\n  doorwatch serve --model {}",
         out.display(),
         test.display(),
         model_path.display(),

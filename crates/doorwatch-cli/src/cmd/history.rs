@@ -424,7 +424,12 @@ pub fn evaluate(
     answers: Option<&Path>,
     json: bool,
 ) -> anyhow::Result<()> {
-    let (per_door, fixed, model) = fleet_evaluation(model, source, opts, args, answers)?;
+    let FleetEvaluation {
+        per_door,
+        fixed,
+        model,
+        ..
+    } = fleet_evaluation(model, source, opts, args, answers)?;
     if json {
         println!(
             "{}",
@@ -440,20 +445,30 @@ pub fn evaluate(
     Ok(())
 }
 
+/// What [`fleet_evaluation`] found.
+pub struct FleetEvaluation {
+    /// The fleet figures with per-door state.
+    pub per_door: doorwatch::door::FleetFigures,
+    /// The same of the static model (each operation on its own).
+    pub fixed: doorwatch::door::FleetFigures,
+    /// The model used (calibrated if it had no calibration).
+    pub model: DoorModel,
+    /// Every door that had a fault (by the answers): its fault class and, per operation
+    /// of the door in time order, the health index and whether the verdict was a fault.
+    pub trends: Vec<crate::report::DoorTrend>,
+}
+
 /// A history with answers diagnosed with per-door state and by the static model: the
-/// fleet figures of each (per-door, static) and the model used (calibrated if it had
-/// no calibration and `args.calibrate` allows). Shared by `evaluate` and `demo`.
+/// fleet figures of each, the model used (calibrated if it had no calibration and
+/// `args.calibrate` allows) and the faulty doors' trends. Shared by `evaluate` and
+/// `demo`.
 pub fn fleet_evaluation(
     model: DoorModel,
     source: &Source,
     opts: &ReadOptions,
     args: &HistoryArgs,
     answers: Option<&Path>,
-) -> anyhow::Result<(
-    doorwatch::door::FleetFigures,
-    doorwatch::door::FleetFigures,
-    DoorModel,
-)> {
+) -> anyhow::Result<FleetEvaluation> {
     use doorwatch::door::{FleetRow, fleet_figures};
     let answers = super::common::read_answers(source, answers)?
         .context("a history's fleet figures need answers (answers.csv or --answers FILE)")?;
@@ -506,7 +521,32 @@ pub fn fleet_evaluation(
     }
     let per_door = fleet_figures(&rows, 0.3);
     let fixed = fleet_figures(&static_rows, 0.3);
-    Ok((per_door, fixed, model))
+    // The faulty doors' trends, in the order the figures list them.
+    let trends = per_door
+        .faulty_doors
+        .iter()
+        .map(|f| crate::report::DoorTrend {
+            door_id: f.door_id.clone(),
+            label: f.label.clone(),
+            points: got
+                .rows
+                .iter()
+                .filter(|o| o.diagnosis.door_id == f.door_id)
+                .map(|o| {
+                    (
+                        o.report.health_index,
+                        o.diagnosis.verdict == doorwatch::diagnose::Verdict::Fault,
+                    )
+                })
+                .collect(),
+        })
+        .collect();
+    Ok(FleetEvaluation {
+        per_door,
+        fixed,
+        model,
+        trends,
+    })
 }
 
 /// The fleet figures as text, per-door beside static.

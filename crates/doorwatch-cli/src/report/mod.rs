@@ -4,7 +4,7 @@
 //! Files: `spe.svg`, `t2.svg` (control charts against the limits, coloured by true
 //! class), `offsets.svg` (the six relative offsets by class), `confusion-METHOD.svg`
 //! (one per identification method), `traces.svg` (one opening stroke per class: current,
-//! speed and power-change rate), `index.html`.
+//! speed and power-change rate), `index.html`; for a history, `fleet.html` ([`write_fleet`]).
 
 use anyhow::Context;
 use doorwatch::Operation;
@@ -526,4 +526,107 @@ PCA on the six relative offsets, {} components, α = {}, rule {}; limits SPE {:.
     );
     put("index.html", h)?;
     Ok(())
+}
+
+/// One faulty door's health index over its operations.
+pub struct DoorTrend {
+    /// The door.
+    pub door_id: String,
+    /// Its fault class (the answers').
+    pub label: String,
+    /// `(health index, fault verdict)` per operation, in time order.
+    pub points: Vec<(Option<f64>, bool)>,
+}
+
+/// The fleet page of a history's evaluation: `fleet.html` with the fleet figures (as
+/// `evaluate` prints them) and a chart (inline SVG) of each faulty door's health index
+/// over its operations (1 = the mean size of the class's training faults; dots where the
+/// verdict was a fault).
+pub fn write_fleet(
+    dir: &Path,
+    title: &str,
+    figures: &str,
+    trends: &[DoorTrend],
+) -> anyhow::Result<()> {
+    use doorwatch_chart::{HLine, Series, Style, chart};
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut series = Vec::new();
+    for (k, t) in trends.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()].to_string();
+        // One line per run of operations with a health index (none while the door
+        // re-commissions after a repair), the legend on the first; dots: fault verdicts.
+        let mut runs: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for (i, (h, _)) in t.points.iter().enumerate() {
+            match h {
+                Some(h) => runs.last_mut().map_or((), |r| r.push((i as f64, *h))),
+                None if runs.last().is_some_and(|r| !r.is_empty()) => runs.push(Vec::new()),
+                None => {}
+            }
+        }
+        for (j, run) in runs.into_iter().filter(|r| !r.is_empty()).enumerate() {
+            series.push(Series {
+                name: if j == 0 {
+                    format!("{} ({})", t.door_id, t.label)
+                } else {
+                    String::new()
+                },
+                points: run,
+                color: color.clone(),
+                point_colors: None,
+                style: Style::Line,
+            });
+        }
+        series.push(Series {
+            name: String::new(),
+            points: t
+                .points
+                .iter()
+                .enumerate()
+                .filter_map(|(i, (h, f))| h.filter(|_| *f).map(|h| (i as f64, h)))
+                .collect(),
+            color,
+            point_colors: None,
+            style: Style::Points,
+        });
+    }
+    let svg = chart(
+        "health index",
+        "operation of the door",
+        &series,
+        &[HLine {
+            y: 1.0,
+            label: "mean training fault".into(),
+            color: "#c00".into(),
+        }],
+        900.0,
+        380.0,
+    );
+    let html = format!(
+        r#"<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>doorwatch fleet evaluation</title>
+<style>
+body {{ font-family: sans-serif; margin: 2em; color: #222; max-width: 1100px; }}
+pre {{ background: #f8f8f8; padding: 1em; }}
+.chart {{ background: #fff; max-width: 100%; height: auto; }}
+.chart .plot {{ fill: #fafafa; stroke: #cfd8dc; }}
+.chart .grid {{ stroke: #eceff1; }} .chart .tick {{ font-size: 11px; fill: #546e7a; }}
+.chart .axis {{ font-size: 11px; fill: #546e7a; }} .chart .ct {{ font-size: 13px; font-weight: 600; fill: #222; }}
+.chart .series {{ fill: none; stroke-width: 1.4; }} .chart .limit {{ stroke-width: 1.4; stroke-dasharray: 6 4; }}
+.chart .limtext {{ font-size: 11px; }} .chart .legend {{ font-size: 11px; fill: #222; }} .chart .empty {{ fill: #90a4ae; }}
+</style></head><body>
+<h1>doorwatch fleet evaluation</h1>
+<p>{}</p>
+<p>Every door judged against its own healthy reference (per-door state), beside the
+static rig-trained model judging each operation on its own. The chart: each faulty
+door's health index over its operations (1 = the mean size of the class's training
+faults; dots where the verdict was a fault; gaps while a repaired door re-commissions).</p>
+<pre>{}</pre>
+{svg}
+</body></html>
+"#,
+        esc(title),
+        esc(figures)
+    );
+    let p = dir.join("fleet.html");
+    std::fs::write(&p, html).with_context(|| format!("cannot write {}", p.display()))
 }

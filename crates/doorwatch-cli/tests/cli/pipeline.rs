@@ -351,6 +351,7 @@ fn demo_quick_runs_end_to_end() {
         "unknown/manifest.csv",
         "fleet/manifest.csv",
         "fleet/events.csv",
+        "report/fleet.html",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
