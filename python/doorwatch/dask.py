@@ -57,7 +57,7 @@ def diagnose_archive(
     method: Optional[str] = None,
 ):
     """A Dask DataFrame of the diagnoses of every operation of a fleet archive (a folder
-    of dataset folders and JSON Lines files), a single dataset, or a glob of them.
+    of dataset folders, JSON Lines and Parquet files), a single dataset, or a glob of them.
 
     One partition per dataset, in the archive's order, its operations in their order:
     the rows of `doorwatch diagnose ARCHIVE --model MODEL`, row for row. The model (a

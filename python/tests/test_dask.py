@@ -22,6 +22,7 @@ def archive(data, tmp_path_factory):
     shutil.copytree(data / "bad", root / "day1" / "T02")
     run_cli("simulate", "--out", root / "day2", "-n", 7, "--seed", 8, "--doors", 2)
     run_cli("convert", data / "test", "--to", root / "extra.jsonl")
+    run_cli("convert", data / "test", "--to", root / "extra.parquet")
     return root
 
 
@@ -35,11 +36,11 @@ def client():
 
 def test_diagnose_archive_equals_the_cli_on_a_cluster(data, archive, client):
     ddf = dwd.diagnose_archive(archive, data / "model.json", client=client)
-    assert ddf.npartitions == 4
+    assert ddf.npartitions == 5
     df = ddf.compute().reset_index(drop=True)
     want = cli_frame(archive, "--model", data / "model.json")
     assert df["dataset"].tolist() == want["dataset"].tolist()
-    assert sorted(set(want["dataset"])) == ["day1/T01", "day1/T02", "day2", "extra.jsonl"]
+    assert sorted(set(want["dataset"])) == ["day1/T01", "day1/T02", "day2", "extra.jsonl", "extra.parquet"]
     assert_same(df, want, extra_text=["dataset"])
     # The work ran in the worker processes.
     assert len(client.scheduler_info()["workers"]) == 2
