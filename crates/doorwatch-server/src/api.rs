@@ -104,7 +104,7 @@ impl From<IngestError> for ApiError {
                 let status = match p {
                     P::TooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
                     P::Invalid { .. } => StatusCode::UNPROCESSABLE_ENTITY,
-                    P::Empty | P::Json { .. } => StatusCode::BAD_REQUEST,
+                    P::Empty | P::Json { .. } | P::Cbor { .. } => StatusCode::BAD_REQUEST,
                 };
                 ApiError::new(status, p.code(), p.to_string())
             }
@@ -314,13 +314,32 @@ pub(crate) fn require_json(headers: &HeaderMap) -> ApiResult<()> {
     ))
 }
 
+/// The encoding of an operation's body: `Content-Type: application/json` or
+/// `application/cbor` (parameters allowed); 415 otherwise.
+fn operation_encoding(headers: &HeaderMap) -> ApiResult<crate::payload::Encoding> {
+    let ct = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("");
+    crate::payload::Encoding::from_content_type(ct).ok_or_else(|| {
+        ApiError::new(
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "unsupported_media_type",
+            format!(
+                "`Content-Type: {}`: expected `application/json` or `application/cbor`",
+                if ct.is_empty() { "(none)" } else { ct }
+            ),
+        )
+    })
+}
+
 async fn post_inner(
     s: &Arc<Service>,
     caller: Principal,
     headers: &HeaderMap,
     body: Body,
 ) -> ApiResult<Response> {
-    require_json(headers)?;
+    let encoding = operation_encoding(headers)?;
     let limit = s.config.max_body_bytes;
     let too_large = |size: String| {
         ApiError::new(
@@ -354,7 +373,9 @@ async fn post_inner(
             )
         }
     })?;
-    let ing = s.ingest_as(bytes, Origin::Http, Some(caller)).await?;
+    let ing = s
+        .ingest_encoded(bytes, encoding, Origin::Http, Some(caller), None)
+        .await?;
     let status = if ing.duplicate {
         StatusCode::OK
     } else {

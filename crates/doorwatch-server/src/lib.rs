@@ -9,6 +9,7 @@
 pub mod access;
 pub mod alarm_page;
 pub mod api;
+pub mod cbor;
 pub mod auth;
 pub mod dashboard;
 pub mod door_state_page;

@@ -3,6 +3,10 @@
 //! the broker splits the stream between several instances — and acknowledge each
 //! message only after its operation (or its dead letter) is committed.
 //!
+//! - The payload is CBOR when the MQTT v5 content-type property says
+//!   `application/cbor` (JSON when it says `application/json`); without the property,
+//!   CBOR when its first byte is a CBOR map head (0xa0–0xbb, 0xbf) or the self-described
+//!   CBOR tag, else JSON (which starts with `{` or whitespace).
 //! - The door id is the topic level the filter's `+` matches: a payload whose `door_id`
 //!   differs is refused (`door_mismatch`).
 //! - Accepted (stored, or an idempotent duplicate): PUBACK after the commit.
@@ -167,8 +171,16 @@ async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p:
     // The broker matched the filter, so the `+` level exists; an empty door (never a
     // valid id) refuses the message otherwise.
     let topic_door = cfg.door_of(&raw_topic).unwrap_or("").to_string();
+    let content_type = p.properties.as_ref().and_then(|pr| pr.content_type.as_deref());
+    let encoding = crate::payload::Encoding::of_message(content_type, &p.payload);
     match service
-        .ingest_for(p.payload.clone(), Origin::Mqtt, Some(topic_door.clone()))
+        .ingest_encoded(
+            p.payload.clone(),
+            encoding,
+            Origin::Mqtt,
+            None,
+            Some(topic_door.clone()),
+        )
         .await
     {
         Ok(ing) => {
@@ -201,7 +213,7 @@ async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p:
             }
             let door_id = match &e {
                 IngestError::DoorMismatch { door_id, .. } => Some(door_id.clone()),
-                _ => payload_door(&p.payload).await,
+                _ => payload_door(&p.payload, encoding).await,
             };
             let letter = NewRejected::new(
                 Origin::Mqtt,
@@ -244,11 +256,18 @@ async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p:
     }
 }
 
-/// The payload's `door_id` if it is JSON with a string `door_id` (for the dead letter).
-async fn payload_door(payload: &axum::body::Bytes) -> Option<String> {
+/// The payload's `door_id` if it is JSON with a string `door_id` (for the dead letter;
+/// none for a refused CBOR payload).
+async fn payload_door(
+    payload: &axum::body::Bytes,
+    encoding: crate::payload::Encoding,
+) -> Option<String> {
     #[derive(serde::Deserialize)]
     struct Head {
         door_id: Option<String>,
+    }
+    if encoding == crate::payload::Encoding::Cbor {
+        return None;
     }
     let bytes = payload.clone();
     tokio::task::spawn_blocking(move || {

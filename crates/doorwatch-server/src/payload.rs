@@ -1,10 +1,12 @@
-//! The payload parser: one operation in the JSON form of the interchange format (the
-//! body of `POST /api/v1/operations` and of an MQTT message), strictly checked.
+//! The payload parser: one operation in the JSON or the CBOR form of the interchange
+//! format (the body of `POST /api/v1/operations` and of an MQTT message), strictly
+//! checked.
 //!
-//! The single entry point, [`parse_operation`], never panics on any input: it either
-//! returns an [`Operation`] that passed [`Operation::validate`] or a [`PayloadError`]
-//! naming the problem — the JSON path of the offending value
-//! (`strokes.open.current_a[17]`), the line and column, and what was expected.
+//! The entry points, [`parse_operation`] (JSON) and [`parse_operation_as`] (JSON or
+//! CBOR, [`Encoding`]), never panic on any input: they either return an [`Operation`]
+//! that passed [`Operation::validate`] or a [`PayloadError`] naming the problem — the
+//! path of the offending value (`strokes.open.current_a[17]`), the line and column (JSON)
+//! or the byte offset (CBOR), and what was expected.
 
 use doorwatch::Operation;
 use doorwatch::dataset::{DatasetError, Direction, parse_operation_json};
@@ -13,7 +15,7 @@ use doorwatch::dataset::{DatasetError, Direction, parse_operation_json};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PayloadError {
     /// The body is empty.
-    #[error("the body is empty; expected one operation as a JSON object")]
+    #[error("the body is empty; expected one operation (a JSON object or a CBOR map)")]
     Empty,
     /// The body is larger than the configured limit.
     #[error("the body has {size} bytes, more than the limit of {limit} bytes (see --max-body)")]
@@ -35,7 +37,17 @@ pub enum PayloadError {
         /// (`strokes.open.current_a[17]: invalid type: …`).
         message: String,
     },
-    /// Well-formed JSON of the right shape that breaks a rule of the format (unequal
+    /// Not CBOR, or CBOR that does not have the shape of an operation (an unknown field,
+    /// a tag other than the RFC 8746 float arrays on a sample column, a typed array whose
+    /// length is not a multiple of its element size, trailing bytes, …).
+    #[error("bad CBOR at byte {offset}: {message}")]
+    Cbor {
+        /// Byte offset of the offending item.
+        offset: usize,
+        /// What is wrong, starting with the path of the offending value when known.
+        message: String,
+    },
+    /// Well-formed JSON or CBOR of the right shape that breaks a rule of the format (unequal
     /// column lengths, too few samples, time not increasing, empty ids, …).
     #[error("invalid operation: {message}")]
     Invalid {
@@ -53,13 +65,58 @@ fn at(line: Option<usize>, column: Option<usize>) -> String {
 }
 
 impl PayloadError {
-    /// A short machine-readable code: `empty`, `too_large`, `bad_json`, `invalid`.
+    /// A short machine-readable code: `empty`, `too_large`, `bad_json`, `bad_cbor`,
+    /// `invalid`.
     pub fn code(&self) -> &'static str {
         match self {
             PayloadError::Empty => "empty",
             PayloadError::TooLarge { .. } => "too_large",
             PayloadError::Json { .. } => "bad_json",
+            PayloadError::Cbor { .. } => "bad_cbor",
             PayloadError::Invalid { .. } => "invalid",
+        }
+    }
+}
+
+/// The form of a payload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Encoding {
+    /// JSON (`application/json`), the default.
+    #[default]
+    Json,
+    /// CBOR, RFC 8949 (`application/cbor`), see [`crate::cbor`].
+    Cbor,
+}
+
+impl Encoding {
+    /// The media type: `application/json` or `application/cbor`.
+    pub fn media_type(self) -> &'static str {
+        match self {
+            Encoding::Json => "application/json",
+            Encoding::Cbor => "application/cbor",
+        }
+    }
+
+    /// The encoding a `Content-Type` value names (parameters such as `charset` ignored,
+    /// case-insensitive), or `None` for another media type.
+    pub fn from_content_type(ct: &str) -> Option<Encoding> {
+        let media = ct.split(';').next().unwrap_or("").trim();
+        [Encoding::Json, Encoding::Cbor]
+            .into_iter()
+            .find(|e| media.eq_ignore_ascii_case(e.media_type()))
+    }
+
+    /// The encoding of an MQTT message: the MQTT v5 content-type property when it names
+    /// JSON or CBOR; otherwise CBOR when the payload starts with a CBOR map head
+    /// ([`crate::cbor::looks_like_cbor`]), else JSON.
+    pub fn of_message(content_type: Option<&str>, payload: &[u8]) -> Encoding {
+        if let Some(e) = content_type.and_then(Encoding::from_content_type) {
+            return e;
+        }
+        if crate::cbor::looks_like_cbor(payload) {
+            Encoding::Cbor
+        } else {
+            Encoding::Json
         }
     }
 }
@@ -133,12 +190,41 @@ pub fn check_id(name: &str, id: &str) -> Result<(), String> {
 /// [`SAMPLE_PERIOD_RANGE_S`] (a crafted period would otherwise reach the estimator's
 /// sample counts).
 pub fn parse_operation(bytes: &[u8], limits: &PayloadLimits) -> Result<Operation, PayloadError> {
+    parse_operation_as(bytes, Encoding::Json, limits)
+}
+
+/// [`parse_operation`] of a payload in either encoding: the same fields, rules and
+/// limits; the CBOR form is read by [`crate::cbor::read_operation`].
+pub fn parse_operation_as(
+    bytes: &[u8],
+    encoding: Encoding,
+    limits: &PayloadLimits,
+) -> Result<Operation, PayloadError> {
     let limit = limits.max_body_bytes;
     if bytes.len() > limit {
         return Err(PayloadError::TooLarge {
             size: bytes.len(),
             limit,
         });
+    }
+    if encoding == Encoding::Cbor {
+        if bytes.is_empty() {
+            return Err(PayloadError::Empty);
+        }
+        let op = crate::cbor::read_operation(bytes)
+            .map_err(|e| PayloadError::Cbor {
+                offset: e.offset,
+                message: e.message,
+            })?;
+        op.validate().map_err(|m| PayloadError::Invalid {
+            message: if op.operation_id.is_empty() {
+                m
+            } else {
+                format!("operation `{}`: {m}", op.operation_id)
+            },
+        })?;
+        check_operation(&op, limits).map_err(|message| PayloadError::Invalid { message })?;
+        return Ok(op);
     }
     if bytes.iter().all(|b| b.is_ascii_whitespace()) {
         return Err(PayloadError::Empty);

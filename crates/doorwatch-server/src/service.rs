@@ -2,7 +2,7 @@
 //! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
 use crate::auth::Principal;
-use crate::payload::{MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation};
+use crate::payload::{Encoding, MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation_as};
 use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
 use crate::transport::{Limits, TransportConfig};
@@ -266,7 +266,7 @@ impl ServiceConfig {
         })
     }
 
-    /// The payload limits of [`parse_operation`].
+    /// The payload limits of [`crate::payload::parse_operation`].
     pub fn payload_limits(&self) -> PayloadLimits {
         PayloadLimits {
             max_body_bytes: self.max_body_bytes,
@@ -610,11 +610,25 @@ impl Service {
         writer: Option<Principal>,
         door: Option<String>,
     ) -> Result<Ingested, IngestError> {
+        self.ingest_encoded(body, Encoding::Json, origin, writer, door)
+            .await
+    }
+
+    /// [`Service::ingest_as`] and [`Service::ingest_for`] of a body in `encoding` (JSON
+    /// or CBOR, [`crate::payload::parse_operation_as`]).
+    pub async fn ingest_encoded(
+        self: &Arc<Self>,
+        body: axum::body::Bytes,
+        encoding: Encoding,
+        origin: Origin,
+        writer: Option<Principal>,
+        door: Option<String>,
+    ) -> Result<Ingested, IngestError> {
         let limits = self.config.payload_limits();
         let engine = self.engine.clone();
         let parsed =
             tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), IngestError> {
-                let op = parse_operation(&body, &limits)?;
+                let op = parse_operation_as(&body, encoding, &limits)?;
                 if let Some(d) = door
                     && d != op.door_id
                 {
