@@ -290,3 +290,59 @@ fn sniffs_cbor_map_heads_only() {
         assert!(!looks_like_cbor(b), "{b:?}");
     }
 }
+
+/// The fixtures written by an independent encoder (Python's cbor2,
+/// `tests/fixtures/cbor/make.py`) give exactly the JSON reader's operation.
+#[test]
+fn cbor2_fixtures_equal_the_json_reading() {
+    use crate::payload::{Encoding, PayloadLimits, parse_operation, parse_operation_as};
+    macro_rules! fixture {
+        ($name:literal) => {
+            include_bytes!(concat!("../../tests/fixtures/cbor/", $name)).as_slice()
+        };
+    }
+    let limits = PayloadLimits::default();
+    let json64 = parse_operation(fixture!("op.json"), &limits).expect("op.json");
+    let json32 = parse_operation(fixture!("op32.json"), &limits).expect("op32.json");
+    assert_eq!(json64.started_at.map(|t| t.subsec_millisecond()), Some(250));
+    for (name, bytes, want) in [
+        ("plain_f64", fixture!("plain_f64.cbor"), &json64),
+        ("plain_canonical", fixture!("plain_canonical.cbor"), &json64),
+        ("typed_f64_le", fixture!("typed_f64_le.cbor"), &json64),
+        ("typed_f64_be", fixture!("typed_f64_be.cbor"), &json64),
+        ("self_described", fixture!("self_described.cbor"), &json64),
+        ("typed_f32_le", fixture!("typed_f32_le.cbor"), &json32),
+        ("typed_f32_be", fixture!("typed_f32_be.cbor"), &json32),
+    ] {
+        let got = parse_operation_as(bytes, Encoding::Cbor, &limits)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(&got, want, "{name}");
+        // Bit-exact, not merely equal (−0.0 == 0.0).
+        let bits = |o: &Operation| -> Vec<u64> {
+            [&o.strokes.open, &o.strokes.close]
+                .iter()
+                .flat_map(|s| [&s.time_s, &s.current_a, &s.voltage_v, &s.angle_rad])
+                .flat_map(|c| c.iter().map(|v| v.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&got), bits(want), "{name}");
+    }
+    // Our own writer reads back the same.
+    let ours = encode::operation(&json64);
+    assert_eq!(read_operation(&ours).expect("ours"), json64);
+    let e = parse_operation_as(fixture!("bad_tag.cbor"), Encoding::Cbor, &limits).unwrap_err();
+    assert_eq!(e.code(), "bad_cbor");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("strokes.open.voltage_v: tag 84 is not accepted"),
+        "{msg}"
+    );
+    let msg = parse_operation_as(fixture!("bad_length.cbor"), Encoding::Cbor, &limits)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("strokes.close.angle_rad: tag 86")
+            && msg.contains("476 bytes, not a multiple of 8"),
+        "{msg}"
+    );
+}
