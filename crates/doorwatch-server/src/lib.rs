@@ -9,8 +9,8 @@
 pub mod access;
 pub mod alarm_page;
 pub mod api;
-pub mod cbor;
 pub mod auth;
+pub mod cbor;
 pub mod dashboard;
 pub mod door_state_page;
 pub mod fake;

@@ -171,7 +171,10 @@ async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p:
     // The broker matched the filter, so the `+` level exists; an empty door (never a
     // valid id) refuses the message otherwise.
     let topic_door = cfg.door_of(&raw_topic).unwrap_or("").to_string();
-    let content_type = p.properties.as_ref().and_then(|pr| pr.content_type.as_deref());
+    let content_type = p
+        .properties
+        .as_ref()
+        .and_then(|pr| pr.content_type.as_deref());
     let encoding = crate::payload::Encoding::of_message(content_type, &p.payload);
     match service
         .ingest_encoded(

@@ -211,11 +211,10 @@ pub fn parse_operation_as(
         if bytes.is_empty() {
             return Err(PayloadError::Empty);
         }
-        let op = crate::cbor::read_operation(bytes)
-            .map_err(|e| PayloadError::Cbor {
-                offset: e.offset,
-                message: e.message,
-            })?;
+        let op = crate::cbor::read_operation(bytes).map_err(|e| PayloadError::Cbor {
+            offset: e.offset,
+            message: e.message,
+        })?;
         op.validate().map_err(|m| PayloadError::Invalid {
             message: if op.operation_id.is_empty() {
                 m

@@ -6,14 +6,15 @@
 //! time (so a server that falls behind shows up as latency, not as a slower schedule —
 //! no coordinated omission); without one (`rate = 0`, closed loop) from the actual send.
 
-use doorwatch::Operation;
 use doorwatch::signal::quantile::nearest_rank;
 use serde::{Deserialize, Serialize};
-use serde_json::value::RawValue;
 use std::io::Write;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
+
+mod prepared;
+pub use prepared::Prepared;
 
 /// Errors of `replay`.
 #[derive(Debug, thiserror::Error)]
@@ -142,68 +143,6 @@ impl ReplayConfig {
             }
         }
         Ok(())
-    }
-}
-
-/// One operation ready to send: the header fields and the strokes serialised once.
-pub struct Prepared {
-    door_id: String,
-    operation_id: String,
-    profile_s: f64,
-    label: Option<String>,
-    started_at: Option<jiff::Timestamp>,
-    ambient_c: Option<f64>,
-    strokes: Box<RawValue>,
-}
-
-#[derive(Serialize)]
-struct Body<'a> {
-    operation_id: &'a str,
-    door_id: &'a str,
-    profile_s: f64,
-    label: &'a Option<String>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    started_at: Option<jiff::Timestamp>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    ambient_c: Option<f64>,
-    strokes: &'a RawValue,
-}
-
-impl Prepared {
-    /// Serialises the strokes of `op` once.
-    pub fn new(op: &Operation) -> Result<Prepared, ReplayError> {
-        let strokes = serde_json::value::to_raw_value(&op.strokes)
-            .map_err(|e| ReplayError::Serialise(op.operation_id.clone(), e.to_string()))?;
-        Ok(Prepared {
-            door_id: op.door_id.clone(),
-            operation_id: op.operation_id.clone(),
-            profile_s: op.profile_s,
-            label: op.label.clone(),
-            started_at: op.started_at,
-            ambient_c: op.ambient_c.filter(|v| v.is_finite()),
-            strokes,
-        })
-    }
-
-    fn id(&self, copy: usize) -> String {
-        if copy == 0 {
-            self.operation_id.clone()
-        } else {
-            format!("{}.r{copy}", self.operation_id)
-        }
-    }
-
-    fn body(&self, id: &str) -> Vec<u8> {
-        serde_json::to_vec(&Body {
-            operation_id: id,
-            door_id: &self.door_id,
-            profile_s: self.profile_s,
-            label: &self.label,
-            started_at: self.started_at,
-            ambient_c: self.ambient_c,
-            strokes: &self.strokes,
-        })
-        .unwrap_or_default()
     }
 }
 
@@ -495,7 +434,12 @@ fn http(
                     }
                     let sent_at = if cfg.rate > 0.0 { at } else { Instant::now() };
                     tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
-                    let r = post_retrying(&agent, &endpoint, &body, cfg.token.as_ref());
+                    let r = post_retrying(
+                        &agent,
+                        &endpoint,
+                        (&body, op.encoding().media_type()),
+                        cfg.token.as_ref(),
+                    );
                     let ms = sent_at.elapsed().as_secs_f64() * 1e3;
                     let who = format!("{}/{id}", op.door_id);
                     match r {
@@ -550,14 +494,12 @@ const MAX_ATTEMPTS: usize = 5;
 fn post_retrying(
     agent: &ureq::Agent,
     endpoint: &str,
-    body: &[u8],
+    (body, content_type): (&[u8], &str),
     token: Option<&crate::auth::SecretText>,
 ) -> Result<ureq::http::Response<ureq::Body>, ureq::Error> {
     let mut attempt = 1;
     loop {
-        let mut req = agent
-            .post(endpoint)
-            .header("content-type", "application/json");
+        let mut req = agent.post(endpoint).header("content-type", content_type);
         if let Some(t) = token {
             req = req.header("authorization", format!("Bearer {}", t.expose()));
         }
@@ -633,7 +575,7 @@ fn mqtt(
 ) -> Result<(), ReplayError> {
     use rumqttc::Outgoing;
     use rumqttc::v5::mqttbytes::QoS;
-    use rumqttc::v5::mqttbytes::v5::{Packet, PubAckReason};
+    use rumqttc::v5::mqttbytes::v5::{Packet, PubAckReason, PublishProperties};
     use rumqttc::v5::{Client, Event};
     let fail = |message: String| ReplayError::Mqtt {
         url: url.to_string(),
@@ -723,7 +665,23 @@ fn mqtt(
                 .unwrap_or_else(|e| e.into_inner())
                 .push_back((op.door_id.clone(), id, t));
             let topic = topic.replace("{door}", &op.door_id);
-            if let Err(e) = client.publish(topic, QoS::AtLeastOnce, false, body) {
+            let sent = match op.encoding() {
+                crate::payload::Encoding::Json => {
+                    client.publish(topic, QoS::AtLeastOnce, false, body)
+                }
+                // The MQTT v5 content-type property names the encoding.
+                enc => client.publish_with_properties(
+                    topic,
+                    QoS::AtLeastOnce,
+                    false,
+                    body,
+                    PublishProperties {
+                        content_type: Some(enc.media_type().to_string()),
+                        ..PublishProperties::default()
+                    },
+                ),
+            };
+            if let Err(e) = sent {
                 tally.problem(format!("publish: {e}"));
                 break;
             }
@@ -747,31 +705,5 @@ mod tests {
         let mut one = vec![7.0];
         assert_eq!(percentiles(&mut one).p99, 7.0);
         assert_eq!(percentiles(&mut []), Percentiles::default());
-    }
-
-    #[test]
-    fn copies_get_new_ids_and_the_same_strokes() {
-        let op = Operation {
-            operation_id: "5".into(),
-            door_id: "T01-D1".into(),
-            profile_s: 3.0,
-            ..Operation::default()
-        };
-        let p = Prepared::new(&op).expect("prepare");
-        let back: Operation = serde_json::from_slice(&p.body(&p.id(2))).expect("json");
-        assert_eq!(back.operation_id, "5.r2");
-        assert_eq!(back.strokes, op.strokes);
-        assert_eq!(p.id(0), "5");
-        assert_eq!((back.started_at, back.ambient_c), (None, None));
-        let mut timed = op.clone();
-        timed.started_at = Some(jiff::Timestamp::from_second(1_767_225_600).expect("t"));
-        timed.ambient_c = Some(-3.5);
-        let p = Prepared::new(&timed).expect("prepare");
-        let back: Operation = serde_json::from_slice(&p.body(&p.id(0))).expect("json");
-        assert_eq!(
-            (back.started_at, back.ambient_c),
-            (timed.started_at, timed.ambient_c),
-            "the start time and the ambient temperature are sent"
-        );
     }
 }

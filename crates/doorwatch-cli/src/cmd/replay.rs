@@ -3,6 +3,7 @@
 
 use anyhow::Context;
 use doorwatch::dataset::{ReadOptions, SizeHint, Source};
+use doorwatch_server::payload::Encoding;
 use doorwatch_server::replay::{Prepared, ReplayConfig, Replayer, Target};
 use std::path::PathBuf;
 
@@ -22,6 +23,8 @@ Examples:
   doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --rate 200 --concurrency 8
 
   doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv
+
+  doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --cbor
 
   DOORWATCH_MQTT_PASSWORD=... doorwatch replay data/ --mqtt mqtts://broker:8883
       --mqtt-ca ca.pem --mqtt-user train-01";
@@ -86,6 +89,11 @@ pub struct Args {
     /// set. (Never on the command line, where other users see it.)
     #[arg(long, value_name = "FILE")]
     pub token_file: Option<PathBuf>,
+    /// Send the operations as CBOR (RFC 8949) instead of JSON, the sample columns as
+    /// RFC 8746 typed arrays of float64 (tag 86): `Content-Type: application/cbor` over
+    /// HTTP, the MQTT v5 content-type property `application/cbor` over MQTT.
+    #[arg(long)]
+    pub cbor: bool,
 }
 
 /// Operations read (and held serialised) at a time.
@@ -121,6 +129,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let total = per_pass * args.repeat as u64;
     let pb = super::common::progress(total, "replay");
     let mut replayer = Replayer::new(&cfg, args.ack_log.as_deref())?;
+    let encoding = if args.cbor {
+        Encoding::Cbor
+    } else {
+        Encoding::Json
+    };
     let mut done = 0u64;
     // A dataset that fits in one batch is read and serialised once for every copy (so
     // that a load test measures the service, not the reading); larger ones stream.
@@ -139,7 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let prepared = batch
                 .operations
                 .iter()
-                .map(Prepared::new)
+                .map(|op| Prepared::with_encoding(op, encoding))
                 .collect::<Result<Vec<_>, _>>()?;
             let base = done;
             replayer.send(&prepared, copy, &|n| pb.set_position(base + n))?;

@@ -265,7 +265,10 @@ impl<'a> Reader<'a> {
             }
             let key_at = self.pos;
             let key = self.text().or_else(|e| {
-                self.err(key_at, format!("a map key must be a text string ({})", e.message))
+                self.err(
+                    key_at,
+                    format!("a map key must be a text string ({})", e.message),
+                )
             })?;
             f(self, key_at, key)?;
             k += 1;
@@ -324,11 +327,18 @@ impl<'a> Reader<'a> {
                     h => {
                         return self.err(
                             bytes_at,
-                            format!("tag {t} (a typed array) must hold a byte string, not {}", h.what()),
+                            format!(
+                                "tag {t} (a typed array) must hold a byte string, not {}",
+                                h.what()
+                            ),
                         );
                     }
                 };
-                let size = if matches!(t, TAG_F32_BE | TAG_F32_LE) { 4 } else { 8 };
+                let size = if matches!(t, TAG_F32_BE | TAG_F32_LE) {
+                    4
+                } else {
+                    8
+                };
                 if n % size != 0 {
                     return self.err(
                         bytes_at,
@@ -510,10 +520,7 @@ pub fn read_operation(bytes: &[u8]) -> Result<Operation, CborError> {
     if r.pos != bytes.len() {
         return r.err(
             r.pos,
-            format!(
-                "{} trailing bytes after the operation",
-                bytes.len() - r.pos
-            ),
+            format!("{} trailing bytes after the operation", bytes.len() - r.pos),
         );
     }
     op.strokes = strokes.unwrap_or_default();

@@ -231,7 +231,11 @@ fn refuses_unknown_duplicate_and_missing_fields_and_trailing_bytes() {
     assert_eq!(e.offset, good.len());
     // Not a map at all; a JSON body.
     assert!(err(b"{\"a\":1}").message.contains("looks like JSON"));
-    assert!(err(&[0x81, 0x01]).message.contains("an array, expected a map"));
+    assert!(
+        err(&[0x81, 0x01])
+            .message
+            .contains("an array, expected a map")
+    );
 }
 
 #[test]
@@ -286,7 +290,14 @@ fn sniffs_cbor_map_heads_only() {
     for b in [&[0xa0][..], &[0xbb], &[0xbf], &[0xd9, 0xd9, 0xf7, 0xa1]] {
         assert!(looks_like_cbor(b), "{b:?}");
     }
-    for b in [&b"{"[..], b" {", b"\xef\xbb\xbf{", &[0x9f], &[0xd9, 0x01], b""] {
+    for b in [
+        &b"{"[..],
+        b" {",
+        b"\xef\xbb\xbf{",
+        &[0x9f],
+        &[0xd9, 0x01],
+        b"",
+    ] {
         assert!(!looks_like_cbor(b), "{b:?}");
     }
 }

@@ -7,6 +7,7 @@ mod support;
 mod api;
 mod auth;
 mod browser;
+mod cbor;
 mod crafted;
 mod doors;
 mod fuzz;
