@@ -222,11 +222,11 @@ def resp(desc, schema):
 
 ERR = ref("Error")
 def errors(*codes):
-    text = {400: "bad request (bad JSON, bad query parameter)", 404: "not found", 409: "conflict",
+    text = {400: "bad request (bad JSON or CBOR, bad query parameter)", 404: "not found", 409: "conflict",
             401: "no token, or a token that is unknown, revoked or malformed (header WWW-Authenticate)",
             403: "the token lacks the route's scope, may not write this door, or a session write lacks X-CSRF-Token",
             408: "the body did not arrive within the body timeout (`body_timeout`)",
-            413: "body too large", 415: "`Content-Type` is not `application/json`",
+            413: "body too large", 415: "`Content-Type` is not `application/json` (nor `application/cbor` where accepted)",
             422: "well-formed but breaks a rule of the format or of the service (ids, label, sample count, sample period)",
             503: "temporarily unavailable, retry after the `Retry-After` header: `busy` (too many requests in flight, "
                  "writer queue full), `timeout` (no answer within the request timeout), or the database failed"}
@@ -246,7 +246,12 @@ paths = {
                         "responses": {"200": resp("the service is up", ref("Health")), **errors(503)}}},
     "/operations": {"post": {
         "operationId": "postOperation", "summary": "Submit one operation; answers its diagnosis after it is committed",
-        "requestBody": {"required": True, "content": {"application/json": {"schema": ref("Operation")}}},
+        "requestBody": {"required": True,
+                        "description": "the operation as JSON, or as CBOR (RFC 8949) with the same fields: each sample column a "
+                                       "plain array of numbers or an RFC 8746 typed array (a byte string under tag 85: float32 "
+                                       "little-endian, 86: float64 little-endian, 81/82: the big-endian forms); other tags are refused",
+                        "content": {"application/json": {"schema": ref("Operation")},
+                                    "application/cbor": {"schema": ref("Operation")}}},
         "responses": {"201": resp("stored (header Location: its detail URL)", ref("Ingested")),
                       "200": resp("already stored with the same content: the stored diagnosis, nothing written", ref("Ingested")),
                       **errors(400, 408, 409, 413, 415, 422, 503)}}},
