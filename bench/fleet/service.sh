@@ -8,6 +8,8 @@
 #   HISTORY=on bench/fleet/service.sh    # every operation judged with its door's state
 #                                        # (serve --history on; default auto: the rig's
 #                                        # operations have no started_at, so none is)
+#   CBOR=1 bench/fleet/service.sh        # replay --cbor: bodies as CBOR with typed
+#                                        # float64 arrays instead of JSON
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 OPS=${1:-200}; REPEAT=${2:-10}; PERIOD=${3:-1ms}
@@ -21,7 +23,7 @@ trap cleanup EXIT
 "$BIN" demo --out "$WORK/demo" --quick >/dev/null 2>&1
 "$BIN" simulate --out "$WORK/ds" -n "$OPS" --profiles 3 --sample-period "$PERIOD" --doors 20 --seed 9 >/dev/null
 "$BIN" convert "$WORK/ds" --to "$WORK/ops.jsonl" >/dev/null 2>&1
-echo "== serve --history ${HISTORY:-auto}; $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); $OPS operations of two ~3.2 s strokes at $PERIOD ($(du -h "$WORK/ops.jsonl" | cut -f1) of JSON), replayed $REPEAT times"
+echo "== serve --history ${HISTORY:-auto}; bodies $([ -n "${CBOR:-}" ] && echo "CBOR (replay --cbor)" || echo JSON); $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); $OPS operations of two ~3.2 s strokes at $PERIOD ($(du -h "$WORK/ops.jsonl" | cut -f1) of JSON), replayed $REPEAT times"
 for keep in "" 1; do
   rm -f "$WORK"/db.sqlite*
   "$BIN" serve --model "$WORK/demo/model.json" --db "$WORK/db.sqlite" --listen 127.0.0.1:0 --no-auth \
@@ -33,7 +35,7 @@ for keep in "" 1; do
   sleep 0.5
   c0=$(awk '{print $14 + $15}' "/proc/$PID/stat")
   t0=$(date +%s.%N)
-  "$BIN" replay "$WORK/ops.jsonl" --to "$URL" --rate 0 --concurrency 8 --repeat "$REPEAT" > "$WORK/replay.txt" 2>&1
+  "$BIN" replay "$WORK/ops.jsonl" --to "$URL" --rate 0 --concurrency 8 --repeat "$REPEAT" ${CBOR:+--cbor} > "$WORK/replay.txt" 2>&1
   t1=$(date +%s.%N)
   c1=$(awk '{print $14 + $15}' "/proc/$PID/stat")
   tck=$(getconf CLK_TCK)

@@ -7,7 +7,9 @@
 # open loop at a fixed rate (latency at that load). Everything runs on this machine:
 # the load generator shares the cores with the service.
 #
-#   [RATE=200] [REPEAT=15] [CONCURRENCY=8] [KEEP=1] [FAKE_COST=N] bench/service/run.sh
+#   [RATE=200] [REPEAT=15] [CONCURRENCY=8] [KEEP=1] [FAKE_COST=N] [CBOR=1] bench/service/run.sh
+#
+# CBOR=1: the bodies are sent as CBOR with typed float64 arrays (replay --cbor).
 #
 # The diagnoser is a trained model (`doorwatch train` on a simulated training set at
 # 1 ms: 100 healthy + 20 roller + 20 nut operations), the same as `doorwatch demo`'s.
@@ -20,6 +22,7 @@ REPEAT=${REPEAT:-15}
 FAKE_COST=${FAKE_COST:-}
 CONCURRENCY=${CONCURRENCY:-8}
 KEEP=${KEEP:-}   # KEEP=1: --keep-samples
+CBOR=${CBOR:-}   # CBOR=1: replay --cbor
 
 export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-$PWD/target}
 [ -n "${NO_BUILD:-}" ] || cargo build --release -q -p doorwatch-cli
@@ -54,10 +57,10 @@ start_serve() {
 }
 stop_serve() { kill "$SERVE_PID"; wait "$SERVE_PID" 2>/dev/null || true; SERVE_PID=; }
 
-echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); $WHAT; samples $([ -n "$KEEP" ] && echo kept || echo "not kept")"
+echo "== machine: $(nproc) cores; operations of two ~3.2 s strokes at 1 ms ($(du -h "$DS" | cut -f1) for 200 ops); $WHAT; samples $([ -n "$KEEP" ] && echo kept || echo "not kept"); bodies $([ -n "$CBOR" ] && echo CBOR || echo JSON)"
 start_serve
 echo "== closed loop: 200 x $REPEAT operations, concurrency $CONCURRENCY, as fast as answered"
-"$BIN" replay "$DS" --to "$URL" --rate 0 --concurrency "$CONCURRENCY" --repeat "$REPEAT"
+"$BIN" replay "$DS" --to "$URL" --rate 0 --concurrency "$CONCURRENCY" --repeat "$REPEAT" ${CBOR:+--cbor}
 curl -s "$URL/api/v1/health" | python3 -c '
 import json, sys
 h = json.load(sys.stdin)
@@ -66,6 +69,6 @@ print(f"   stored {n} operations in {c} commits ({n / max(c, 1):.1f} operations 
 stop_serve
 start_serve
 echo "== open loop: 200 x $REPEAT operations at $RATE operations/s, concurrency $CONCURRENCY"
-"$BIN" replay "$DS" --to "$URL" --rate "$RATE" --concurrency "$CONCURRENCY" --repeat "$REPEAT"
+"$BIN" replay "$DS" --to "$URL" --rate "$RATE" --concurrency "$CONCURRENCY" --repeat "$REPEAT" ${CBOR:+--cbor}
 stop_serve
 echo "== database: $(du -h "$WORK/bench.sqlite" | cut -f1) for $((200 * REPEAT)) operations"

@@ -288,6 +288,14 @@ impl<'a> Reader<'a> {
                     if n.is_some_and(|n| v.len() as u64 == n) {
                         return Ok(v);
                     }
+                    // Fast path: a float64 (0xfb and 8 bytes), the common element.
+                    if let Some(&[0xfb, b0, b1, b2, b3, b4, b5, b6, b7]) =
+                        self.b.get(self.pos..self.pos.saturating_add(9))
+                    {
+                        v.push(f64::from_be_bytes([b0, b1, b2, b3, b4, b5, b6, b7]));
+                        self.pos += 9;
+                        continue;
+                    }
                     let el = self.pos;
                     let h = self.head()?;
                     if n.is_none() && matches!(h, Head::Break) {
