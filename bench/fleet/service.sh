@@ -29,7 +29,7 @@ for keep in "" 1; do
   "$BIN" serve --model "$WORK/demo/model.json" --db "$WORK/db.sqlite" --listen 127.0.0.1:0 --no-auth \
       --history "${HISTORY:-auto}" ${keep:+--keep-samples} > "$WORK/serve.out" 2> "$WORK/serve.err" &
   PID=$!
-  for _ in $(seq 100); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done
+  for _ in $(seq 300); do grep -q "listening on" "$WORK/serve.out" 2>/dev/null && break; sleep 0.1; done
   URL=$(sed -n 's/^doorwatch serve: listening on //p' "$WORK/serve.out")
   [ -n "$URL" ] || { cat "$WORK/serve.err"; exit 1; }
   sleep 0.5
