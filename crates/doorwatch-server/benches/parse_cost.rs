@@ -28,8 +28,7 @@ fn stroke(sign: f64, seed: u64) -> Stroke {
         s.time_s.push(t);
         s.angle_rad
             .push(sign * (40.0 * (u - (w * u).sin() / w) / 0.006).round() * 0.006);
-        s.current_a
-            .push(sign * (0.8 * (w * u).sin() + 6.0) + noise);
+        s.current_a.push(sign * (0.8 * (w * u).sin() + 6.0) + noise);
         s.voltage_v.push(sign * 24.0 + noise);
     }
     s
