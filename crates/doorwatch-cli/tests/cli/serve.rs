@@ -233,6 +233,7 @@ fn serve_help_teaches_the_options() {
         "--concurrency",
         "--ack-log",
         "--mqtt",
+        "--cbor",
         "percentiles",
         "Examples",
     ] {
@@ -352,13 +353,14 @@ fn replay_reports_counts_throughput_and_latency() {
         "{out}"
     );
     assert!(out.contains("p50") && out.contains("p99"), "{out}");
-    // Again: all idempotent duplicates.
+    // Again, as CBOR: all idempotent duplicates (the same content as the JSON bodies).
     let run = doorwatch([
         "replay",
         ds.to_str().expect("utf8"),
         "--to",
         &serve.url,
         "--json",
+        "--cbor",
     ])
     .success();
     let r: serde_json::Value = serde_json::from_str(&run.stdout()).expect("json report");
