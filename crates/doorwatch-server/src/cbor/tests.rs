@@ -357,3 +357,16 @@ fn cbor2_fixtures_equal_the_json_reading() {
         "{msg}"
     );
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig { cases: 2000, ..Default::default() })]
+    /// Arbitrary bytes, and arbitrary bytes after a valid operation's first 40: an error
+    /// or an operation, never a panic.
+    #[test]
+    fn arbitrary_bytes_never_panic(tail in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..256)) {
+        let _ = read_operation(&tail);
+        let mut d = encode::operation(&op(50))[..40].to_vec();
+        d.extend_from_slice(&tail);
+        let _ = read_operation(&d);
+    }
+}
