@@ -13,7 +13,7 @@ import os
 from pathlib import Path
 from typing import Any, Optional, Union
 
-from ._doorwatch import Diagnoses, Model, dataset_members
+from ._doorwatch import Diagnoses, History, Model, dataset_members
 
 _GLOB = set("*?[")
 
@@ -33,19 +33,25 @@ def members(path_or_glob: Union[str, os.PathLike]) -> list[tuple[str, str]]:
     return [(name or Path(text).name, os.fspath(p)) for name, p in dataset_members(text)]
 
 
-def _meta():
+def _meta(history: bool = False):
     import pandas as pd
 
     text = pd.Series(["x"]).dtype
-    cols = ["dataset"] + Diagnoses.columns()
+    cols = ["dataset"] + (History.columns() if history else Diagnoses.columns())
     numeric = set(Diagnoses.columns()[6:-3]) | {"profile_s"}
+    if history:
+        numeric |= set(History.columns()[len(Diagnoses.columns()) + 2:])
     return pd.DataFrame({c: pd.Series([], dtype="float64" if c in numeric else text) for c in cols})
 
 
-def _diagnose_member(name: str, path: str, model: Model):
+def _diagnose_member(name: str, path: str, model: Model, history: bool = False):
     """One partition: every operation of one dataset, in its order (read and diagnosed
-    in the worker by the library's batch driver)."""
-    df = model.diagnose_dataset(path).to_pandas()
+    in the worker by the library's batch driver); with `history`, the dataset is a
+    history diagnosed with per-door state (its doors together, each in time order)."""
+    if history:
+        df = model.diagnose_history(path).to_pandas()
+    else:
+        df = model.diagnose_dataset(path).to_pandas()
     df.insert(0, "dataset", [name] * len(df))
     return df
 
@@ -55,6 +61,7 @@ def diagnose_archive(
     model: Union[Model, str, os.PathLike],
     client: Optional[Any] = None,
     method: Optional[str] = None,
+    history: bool = False,
 ):
     """A Dask DataFrame of the diagnoses of every operation of a fleet archive (a folder
     of dataset folders, JSON Lines and Parquet files), a single dataset, or a glob of them.
@@ -63,6 +70,11 @@ def diagnose_archive(
     the rows of `doorwatch diagnose ARCHIVE --model MODEL`, row for row. The model (a
     `Model` or a model file) is sent to the workers once: scattered to every worker
     with `client`, else one task of the graph. Nothing runs until `.compute()`.
+
+    With ``history=True`` every dataset is a history (a folder whose operations carry
+    ``started_at``): each partition is one history diagnosed with per-door state — a
+    door's operations stay together and in time order, because a door's state depends
+    on its past — with the history columns of `doorwatch diagnose HISTORY`.
     """
     import dask
     import dask.dataframe as dd
@@ -79,4 +91,5 @@ def diagnose_archive(
     else:
         shared = dask.delayed(model, pure=True)
     task = dask.delayed(_diagnose_member, pure=True)
-    return dd.from_delayed([task(name, p, shared) for name, p in parts], meta=_meta(), verify_meta=False)
+    return dd.from_delayed([task(name, p, shared, history) for name, p in parts],
+                           meta=_meta(history), verify_meta=False)

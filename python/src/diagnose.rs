@@ -123,6 +123,29 @@ impl Model {
         Ok(Diagnoses { rows })
     }
 
+    /// Diagnoses a history (a dataset folder whose operations carry `started_at`) with
+    /// per-door state, as `doorwatch diagnose` does (`--history auto`): door by door,
+    /// each in time order, its `events.csv` applied, the model calibrated first from the
+    /// doors' first `commissioning_ops` operations when it has no fleet calibration and
+    /// `calibrate` is true. Releases the GIL and uses all cores.
+    #[pyo3(signature = (path, commissioning_ops = 20, calibrate = true))]
+    fn diagnose_history(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        commissioning_ops: usize,
+        calibrate: bool,
+    ) -> PyResult<crate::history::History> {
+        if !(1..=10_000).contains(&commissioning_ops) {
+            return Err(PyValueError::new_err(format!(
+                "commissioning_ops: {commissioning_ops} is outside 1–10000"
+            )));
+        }
+        let (rows, calibrated) =
+            py.detach(|| crate::history::run(&self.inner, &path, commissioning_ops, calibrate))?;
+        Ok(crate::history::History::new(rows, calibrated))
+    }
+
     fn __repr__(&self) -> String {
         let classes: Vec<String> = self.inner.classes().iter().map(|c| py_str(c)).collect();
         format!(

@@ -11,6 +11,7 @@ mod diagnose;
 mod errors;
 mod estimate;
 mod frame;
+mod history;
 mod pca;
 mod sim;
 mod stream;
@@ -32,6 +33,7 @@ fn _doorwatch(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<diagnose::Model>()?;
     m.add_class::<diagnose::Diagnosis>()?;
     m.add_class::<diagnose::Diagnoses>()?;
+    m.add_class::<history::History>()?;
     m.add_class::<estimate::Estimate>()?;
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
     m.add_class::<pca::PyPcaModel>()?;
