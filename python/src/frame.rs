@@ -9,33 +9,7 @@ use pyo3::types::PyDict;
 
 /// The CSV's column names, in order.
 pub fn column_names() -> Vec<String> {
-    let mut h: Vec<String> = [
-        "operation_id",
-        "door_id",
-        "profile_s",
-        "verdict",
-        "class",
-        "method",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    h.extend(OperationParams::NAMES.iter().map(|s| s.to_string()));
-    h.extend(OperationParams::NAMES.iter().map(|s| format!("R_{s}")));
-    for s in [
-        "spe",
-        "t2",
-        "phi",
-        "spe_limit",
-        "t2_limit",
-        "phi_limit",
-        "top_contributor",
-        "rules",
-        "reason",
-    ] {
-        h.push(s.into());
-    }
-    h
+    Diagnosis::csv_columns()
 }
 
 /// An ordered dict of the columns (name → numpy array or list of str).

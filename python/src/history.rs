@@ -10,7 +10,7 @@ use doorwatch::batch::{self, BatchError, DoorUnit, DoorUnits, Event, Sink};
 use doorwatch::dataset::{self, ReadOptions, Source};
 use doorwatch::diagnose::DoorModel;
 use doorwatch::door::{
-    Fleet, HistoryConfig, HistoryJob, HistoryOutput, calibrate_source, door_events,
+    Fleet, HISTORY_COLUMNS, HistoryConfig, HistoryJob, HistoryOutput, calibrate_source, door_events,
 };
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -80,20 +80,6 @@ pub fn run(
     })?;
     Ok((sink.0, calibrated.is_some()))
 }
-
-/// The history columns after the diagnosis columns, as `doorwatch diagnose` prints them
-/// for a history.
-pub const HISTORY_COLUMNS: [&str; 9] = [
-    "started_at",
-    "door_state",
-    "operations_in_reference",
-    "health_index",
-    "trend",
-    "ops_to_limit",
-    "days_to_limit",
-    "days_lo",
-    "days_hi",
-];
 
 /// The rows of a history diagnosed with per-door state.
 #[pyclass(module = "doorwatch", frozen)]

@@ -9,7 +9,7 @@ use anyhow::bail;
 use doorwatch::Operation;
 use doorwatch::batch::{Event, Job, Sink};
 use doorwatch::dataset::{ReadOptions, Source, SourceKind, Work};
-use doorwatch::diagnose::{Diagnosis, DoorModel, Method, OperationParams, Scratch, Verdict};
+use doorwatch::diagnose::{Diagnosis, DoorModel, Method, Scratch, Verdict};
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::PathBuf;
@@ -123,30 +123,7 @@ impl Job for DiagnoseJob<'_> {
 
 /// The CSV header of `doorwatch diagnose`.
 pub(crate) fn csv_header() -> String {
-    let mut h = vec![
-        "operation_id".to_string(),
-        "door_id".into(),
-        "profile_s".into(),
-        "verdict".into(),
-        "class".into(),
-        "method".into(),
-    ];
-    h.extend(OperationParams::NAMES.iter().map(|s| s.to_string()));
-    h.extend(OperationParams::NAMES.iter().map(|s| format!("R_{s}")));
-    for s in [
-        "spe",
-        "t2",
-        "phi",
-        "spe_limit",
-        "t2_limit",
-        "phi_limit",
-        "top_contributor",
-        "rules",
-        "reason",
-    ] {
-        h.push(s.into());
-    }
-    h.join(",")
+    doorwatch::diagnose::Diagnosis::csv_columns().join(",")
 }
 
 /// One CSV row of `doorwatch diagnose`.

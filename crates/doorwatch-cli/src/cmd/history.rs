@@ -190,18 +190,7 @@ pub fn calibration_text(c: &doorwatch::diagnose::FleetCalibration) -> String {
     s
 }
 
-/// The columns a history adds after `diagnose`'s.
-pub const HISTORY_COLUMNS: [&str; 9] = [
-    "started_at",
-    "door_state",
-    "operations_in_reference",
-    "health_index",
-    "trend",
-    "ops_to_limit",
-    "days_to_limit",
-    "days_lo",
-    "days_hi",
-];
+use doorwatch::door::HISTORY_COLUMNS;
 
 /// The history fields of one row, CSV.
 pub fn history_fields(o: &HistoryOutput) -> String {

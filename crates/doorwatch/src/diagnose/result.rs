@@ -65,6 +65,44 @@ pub struct Diagnosis {
     pub method: String,
 }
 
+impl Diagnosis {
+    /// The columns of a diagnosis as a table row (the CSV of `doorwatch diagnose`, the
+    /// Python package's DataFrame): ids, verdict, class, method, the six parameters, their
+    /// six relative offsets (`R_…`), SPE, T², φ and their limits, the top contributor, the
+    /// rules and the reason.
+    pub fn csv_columns() -> Vec<String> {
+        let mut h: Vec<String> = [
+            "operation_id",
+            "door_id",
+            "profile_s",
+            "verdict",
+            "class",
+            "method",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        h.extend(OperationParams::NAMES.iter().map(|s| s.to_string()));
+        h.extend(OperationParams::NAMES.iter().map(|s| format!("R_{s}")));
+        h.extend(
+            [
+                "spe",
+                "t2",
+                "phi",
+                "spe_limit",
+                "t2_limit",
+                "phi_limit",
+                "top_contributor",
+                "rules",
+                "reason",
+            ]
+            .iter()
+            .map(|s| s.to_string()),
+        );
+        h
+    }
+}
+
 /// Anything that turns an operation into a diagnosis (the trained model; fakes in tests).
 pub trait Diagnoser: Send + Sync {
     /// Diagnoses one operation. Never panics on bad data: problems come back as

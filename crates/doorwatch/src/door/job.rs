@@ -51,6 +51,20 @@ pub struct HistoryOutput {
     pub events: Vec<String>,
 }
 
+/// The columns a history's row adds after [`Diagnosis::csv_columns`] (the CSV of
+/// `doorwatch diagnose` on a history; the Python package's history DataFrame).
+pub const HISTORY_COLUMNS: [&str; 9] = [
+    "started_at",
+    "door_state",
+    "operations_in_reference",
+    "health_index",
+    "trend",
+    "ops_to_limit",
+    "days_to_limit",
+    "days_lo",
+    "days_hi",
+];
+
 /// The per-door diagnosis of a history, as a batch [`Job`]. Its scratch keeps the
 /// state of every door its worker has seen: give it one unit per door
 /// ([`DoorUnits::by_time`]), so that a door's operations meet one state in order.

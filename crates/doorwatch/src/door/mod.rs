@@ -88,8 +88,8 @@ pub use evaluate::{FaultyDoor, FleetFigures, FleetRow, fleet_figures};
 pub use fleet::{DEFAULT_BETWEEN_SD, Fleet};
 pub use history::{DoorEvent, DoorHistory, calibrate, calibration_row, order_by_door};
 pub use job::{
-    CalibrateError, Calibrated, HistoryJob, HistoryOutput, HistoryScratch, calibrate_source,
-    door_events, observation, unix_seconds,
+    CalibrateError, Calibrated, HISTORY_COLUMNS, HistoryJob, HistoryOutput, HistoryScratch,
+    calibrate_source, door_events, observation, unix_seconds,
 };
 pub use state::{DoorReport, DoorState, Phase, STATE_VERSION};
 pub use step::{Estimated, Judged, Observation};
