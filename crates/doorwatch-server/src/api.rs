@@ -5,7 +5,7 @@ use crate::logsafe::log_safe;
 use crate::service::{IngestError, Service};
 use crate::store::{OpsQuery, Origin, StoreError};
 use crate::time::{format_rfc3339_ms, now_ms, parse_time_ms};
-use axum::body::Body;
+use axum::body::{Body, Bytes};
 use axum::extract::{Path, Query, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -125,6 +125,35 @@ impl From<IngestError> for ApiError {
 pub(crate) type ApiResult<T> = Result<T, ApiError>;
 pub(crate) type AppState = State<Arc<Service>>;
 
+/// 413: a body over `limit` bytes (`size`: its size, or a bound); `hint` names the flag.
+fn too_large(size: &str, limit: usize, hint: &str) -> ApiError {
+    ApiError::new(
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "too_large",
+        format!("the body has {size} bytes, more than the limit of {limit} bytes{hint}"),
+    )
+}
+
+/// Reads a body of at most `limit` bytes: 413 beyond it, 408 past the body timeout,
+/// 400 when the connection fails mid-body. The one body reader of the API's routes.
+pub(crate) async fn read_body(body: Body, limit: usize, hint: &str) -> ApiResult<Bytes> {
+    axum::body::to_bytes(body, limit).await.map_err(|e| {
+        if let Some(timeout) = crate::transport::limits::body_timeout(&e) {
+            return timeout;
+        }
+        let inner = e.into_inner();
+        if inner.is::<http_body_util::LengthLimitError>() {
+            too_large(&format!("more than {limit}"), limit, hint)
+        } else {
+            ApiError::new(
+                StatusCode::BAD_REQUEST,
+                "bad_body",
+                format!("could not read the body: {inner}"),
+            )
+        }
+    })
+}
+
 /// Reads a small JSON body: `Content-Type: application/json` (415 otherwise), at most
 /// `limit` bytes (413), JSON of the expected shape (400 otherwise).
 pub(crate) async fn read_json<T: serde::de::DeserializeOwned>(
@@ -133,16 +162,7 @@ pub(crate) async fn read_json<T: serde::de::DeserializeOwned>(
     limit: usize,
 ) -> ApiResult<T> {
     require_json(headers)?;
-    let bytes = axum::body::to_bytes(body, limit).await.map_err(|e| {
-        if let Some(timeout) = crate::transport::limits::body_timeout(&e) {
-            return timeout;
-        }
-        ApiError::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "too_large",
-            format!("the body is larger than {limit} bytes"),
-        )
-    })?;
+    let bytes = read_body(body, limit, "").await?;
     let bytes: &[u8] = if bytes.iter().all(u8::is_ascii_whitespace) {
         b"{}"
     } else {
@@ -341,38 +361,16 @@ async fn post_inner(
 ) -> ApiResult<Response> {
     let encoding = operation_encoding(headers)?;
     let limit = s.config.max_body_bytes;
-    let too_large = |size: String| {
-        ApiError::new(
-            StatusCode::PAYLOAD_TOO_LARGE,
-            "too_large",
-            format!(
-                "the body has {size} bytes, more than the limit of {limit} bytes (see --max-body)"
-            ),
-        )
-    };
+    let hint = " (see --max-body)";
     if let Some(len) = headers
         .get(header::CONTENT_LENGTH)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok())
         && len > limit as u64
     {
-        return Err(too_large(len.to_string()));
+        return Err(too_large(&len.to_string(), limit, hint));
     }
-    let bytes = axum::body::to_bytes(body, limit).await.map_err(|e| {
-        if let Some(timeout) = crate::transport::limits::body_timeout(&e) {
-            return timeout;
-        }
-        let inner = e.into_inner();
-        if inner.is::<http_body_util::LengthLimitError>() {
-            too_large(format!("more than {limit}"))
-        } else {
-            ApiError::new(
-                StatusCode::BAD_REQUEST,
-                "bad_body",
-                format!("could not read the body: {inner}"),
-            )
-        }
-    })?;
+    let bytes = read_body(body, limit, hint).await?;
     let ing = s
         .ingest_encoded(bytes, encoding, Origin::Http, Some(caller), None)
         .await?;

@@ -21,6 +21,7 @@ pub mod maintain;
 pub mod mqtt;
 pub mod mqtt_connect;
 pub mod payload;
+pub mod pem;
 pub mod server;
 pub mod service;
 pub mod store;

@@ -10,11 +10,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tokio_rustls::rustls;
-use tokio_rustls::rustls::pki_types::pem::PemObject;
 use tokio_rustls::rustls::pki_types::{CertificateDer, PrivateKeyDer};
-
-/// Largest accepted PEM file (CA bundle, certificate, key), bytes.
-pub const MAX_PEM_BYTES: u64 = 1 << 20;
 
 /// Largest password read from a file or the environment, bytes.
 pub const MAX_PASSWORD_BYTES: usize = 4096;
@@ -184,11 +180,8 @@ impl MqttAuth {
                 }
             }
         }
-        // The ring provider (never aws-lc, docs/architecture.md). rustls 0.23.48 deprecates
-        // it for lacking post-quantum key exchange, which ring does not offer; it is the
-        // provider this build has.
-        #[allow(deprecated)]
-        let provider = Arc::new(rustls::crypto::ring::default_provider());
+        // The ring provider, the only one built (never aws-lc).
+        let provider = crate::transport::tls::ring_provider();
         let builder = rustls::ClientConfig::builder_with_provider(provider)
             .with_safe_default_protocol_versions()
             .map_err(|e| ConnectError::Tls(e.to_string()))?
@@ -223,49 +216,23 @@ impl MqttAuth {
     }
 }
 
-/// Reads a PEM file of at most [`MAX_PEM_BYTES`].
-fn read_pem(path: &Path, what: &'static str) -> Result<Vec<u8>, ConnectError> {
-    let err = |message: String| ConnectError::Pem {
-        what,
-        path: path.to_path_buf(),
-        message,
-    };
-    let meta = std::fs::metadata(path).map_err(|e| err(e.to_string()))?;
-    if meta.len() > MAX_PEM_BYTES {
-        return Err(err(format!(
-            "{} bytes, more than the limit of {MAX_PEM_BYTES}",
-            meta.len()
-        )));
-    }
-    std::fs::read(path).map_err(|e| err(e.to_string()))
-}
-
 fn read_certs(
     path: &Path,
     what: &'static str,
 ) -> Result<Vec<CertificateDer<'static>>, ConnectError> {
-    let err = |message: String| ConnectError::Pem {
-        what,
-        path: path.to_path_buf(),
-        message,
-    };
-    let bytes = read_pem(path, what)?;
-    let certs = CertificateDer::pem_slice_iter(&bytes)
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| err(e.to_string()))?;
-    if certs.is_empty() {
-        return Err(err("no PEM certificate (BEGIN CERTIFICATE) in it".into()));
-    }
-    Ok(certs)
+    crate::pem::certificates(path).map_err(|e| pem_err(what, e))
 }
 
 fn read_key(path: &Path) -> Result<PrivateKeyDer<'static>, ConnectError> {
-    let bytes = read_pem(path, "client key")?;
-    PrivateKeyDer::from_pem_slice(&bytes).map_err(|e| ConnectError::Pem {
-        what: "client key",
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })
+    crate::pem::private_key(path).map_err(|e| pem_err("client key", e))
+}
+
+fn pem_err(what: &'static str, e: crate::pem::PemError) -> ConnectError {
+    ConnectError::Pem {
+        what,
+        path: e.path,
+        message: e.message,
+    }
 }
 
 /// Reads an MQTT password: the first line of `file` (trailing `\r\n` removed), at most

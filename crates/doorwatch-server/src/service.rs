@@ -577,45 +577,15 @@ impl Service {
         body: axum::body::Bytes,
         origin: Origin,
     ) -> Result<Ingested, IngestError> {
-        self.ingest_checked(body, origin, None, None).await
-    }
-
-    /// [`Service::ingest`] for a caller that may write only some doors: an operation of
-    /// another door is refused ([`IngestError::Forbidden`]) before it is diagnosed.
-    pub async fn ingest_as(
-        self: &Arc<Self>,
-        body: axum::body::Bytes,
-        origin: Origin,
-        writer: Option<Principal>,
-    ) -> Result<Ingested, IngestError> {
-        self.ingest_checked(body, origin, writer, None).await
-    }
-
-    /// [`Service::ingest`] of an operation that must belong to `door` (the door its
-    /// MQTT topic names): another `door_id` is refused before diagnosis
-    /// ([`IngestError::DoorMismatch`]).
-    pub async fn ingest_for(
-        self: &Arc<Self>,
-        body: axum::body::Bytes,
-        origin: Origin,
-        door: Option<String>,
-    ) -> Result<Ingested, IngestError> {
-        self.ingest_checked(body, origin, None, door).await
-    }
-
-    async fn ingest_checked(
-        self: &Arc<Self>,
-        body: axum::body::Bytes,
-        origin: Origin,
-        writer: Option<Principal>,
-        door: Option<String>,
-    ) -> Result<Ingested, IngestError> {
-        self.ingest_encoded(body, Encoding::Json, origin, writer, door)
+        self.ingest_encoded(body, Encoding::Json, origin, None, None)
             .await
     }
 
-    /// [`Service::ingest_as`] and [`Service::ingest_for`] of a body in `encoding` (JSON
-    /// or CBOR, [`crate::payload::parse_operation_as`]).
+    /// [`Service::ingest`] of a body in `encoding` (JSON or CBOR,
+    /// [`crate::payload::parse_operation_as`]) for a caller that may write only some
+    /// doors (`writer`: another door is [`IngestError::Forbidden`]) or for an MQTT
+    /// topic's `door` (another `door_id` is [`IngestError::DoorMismatch`]); both are
+    /// checked after parsing, before diagnosis.
     pub async fn ingest_encoded(
         self: &Arc<Self>,
         body: axum::body::Bytes,

@@ -37,7 +37,8 @@ pub(crate) enum Work {
     /// Store an operation (and advance its door's state).
     Operation {
         op: Arc<Operation>,
-        /// Taken by the writer (`None` after); boxed, an estimate is large.
+        /// Cloned by the writer for each try (a failed group commit is retried job by job);
+        /// boxed, an estimate is large.
         judgement: Option<Box<Judgement>>,
         origin: Origin,
     },
@@ -179,6 +180,13 @@ fn group_commit<F>(
 ) where
     F: FnMut(&mut [WriteJob]) -> Result<BatchResult, BatchError>,
 {
+    // A committed transaction: count it and publish its newest seq.
+    let committed = |newest: Option<i64>| {
+        commits.fetch_add(1, Ordering::Relaxed);
+        if let Some(seq) = newest {
+            last_seq.fetch_max(seq, Ordering::AcqRel);
+        }
+    };
     while let Ok(first) = rx.recv() {
         let mut batch = vec![first];
         while batch.len() < max_batch {
@@ -189,10 +197,7 @@ fn group_commit<F>(
         }
         match write(&mut batch) {
             Ok((results, newest)) => {
-                commits.fetch_add(1, Ordering::Relaxed);
-                if let Some(seq) = newest {
-                    last_seq.fetch_max(seq, Ordering::AcqRel);
-                }
+                committed(newest);
                 tracing::debug!(batch = batch.len(), "group commit");
                 for (job, res) in batch.into_iter().zip(results) {
                     let _ = job.reply.send(res);
@@ -204,10 +209,7 @@ fn group_commit<F>(
                 for mut job in batch {
                     let res = match write(std::slice::from_mut(&mut job)) {
                         Ok((mut results, newest)) => {
-                            commits.fetch_add(1, Ordering::Relaxed);
-                            if let Some(seq) = newest {
-                                last_seq.fetch_max(seq, Ordering::AcqRel);
-                            }
+                            committed(newest);
                             results.pop().unwrap_or(Err(StoreError::WriterGone))
                         }
                         Err(e) => failed(e, 1),

@@ -3,13 +3,9 @@
 
 use super::TlsFiles;
 use crate::service::ServerError;
-use rustls::pki_types::pem::PemObject;
-use rustls::pki_types::{CertificateDer, PrivateKeyDer};
+use rustls::pki_types::CertificateDer;
 use std::path::Path;
 use std::sync::Arc;
-
-/// Largest certificate or key file read, bytes.
-pub const MAX_PEM_BYTES: u64 = 1 << 20;
 
 /// rustls's ring provider, the only one built (aws-lc is kept out: /work/shared/STACK.md).
 /// rustls 0.23.48 deprecated it for lacking post-quantum key exchange, which only its
@@ -23,56 +19,19 @@ fn bad(field: &'static str, message: String) -> ServerError {
     ServerError::Config { field, message }
 }
 
-/// Reads a PEM file of at most [`MAX_PEM_BYTES`].
-pub fn read_pem(field: &'static str, path: &Path) -> Result<Vec<u8>, ServerError> {
-    let meta = std::fs::metadata(path)
-        .map_err(|e| bad(field, format!("cannot read {}: {e}", path.display())))?;
-    if meta.len() > MAX_PEM_BYTES {
-        return Err(bad(
-            field,
-            format!(
-                "{} has {} bytes; a PEM file here is at most {MAX_PEM_BYTES} bytes",
-                path.display(),
-                meta.len()
-            ),
-        ));
-    }
-    std::fs::read(path).map_err(|e| bad(field, format!("cannot read {}: {e}", path.display())))
-}
-
-/// The certificates of a PEM file (at least one).
+/// The certificates of a PEM file (at least one), for the setting `field`.
 pub fn certificates(
     field: &'static str,
     path: &Path,
 ) -> Result<Vec<CertificateDer<'static>>, ServerError> {
-    let pem = read_pem(field, path)?;
-    let certs = CertificateDer::pem_slice_iter(&pem)
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| {
-            bad(
-                field,
-                format!("{}: not PEM certificates: {e}", path.display()),
-            )
-        })?;
-    if certs.is_empty() {
-        return Err(bad(
-            field,
-            format!("{}: no `-----BEGIN CERTIFICATE-----` block", path.display()),
-        ));
-    }
-    Ok(certs)
+    crate::pem::certificates(path).map_err(|e| bad(field, e.to_string()))
 }
 
 /// The rustls server settings of `files`.
 pub fn server_config(files: &TlsFiles) -> Result<rustls::ServerConfig, ServerError> {
     let certs = certificates("transport.tls.cert", &files.cert)?;
-    let pem = read_pem("transport.tls.key", &files.key)?;
-    let key = PrivateKeyDer::from_pem_slice(&pem).map_err(|e| {
-        bad(
-            "transport.tls.key",
-            format!("{}: no PEM private key: {e}", files.key.display()),
-        )
-    })?;
+    let key =
+        crate::pem::private_key(&files.key).map_err(|e| bad("transport.tls.key", e.to_string()))?;
     let provider = ring_provider();
     let mut cfg = rustls::ServerConfig::builder_with_provider(provider)
         .with_safe_default_protocol_versions()

@@ -345,11 +345,15 @@ fn a_maintainer_signs_in_and_acknowledges_an_alarm() {
     );
     let submit = driver.wait_for("form.login button", 5.0);
     driver.click(&submit);
-    // A refused sign-in stays on the form with its reason.
+    // A refused sign-in stays on the form with its reason (the alarms page, once it
+    // loads, has an empty `p.error` of its own: only a non-empty one on /login counts).
     let deadline = Instant::now() + Duration::from_secs(20);
     while driver.current().contains("/login") {
         if let Some(e) = driver.find("p.error") {
-            panic!("sign-in refused: {}", driver.text(&e));
+            let why = driver.text(&e);
+            if !why.is_empty() && driver.current().contains("/login") {
+                panic!("sign-in refused: {why}");
+            }
         }
         assert!(Instant::now() < deadline, "still on {}", driver.current());
         std::thread::sleep(Duration::from_millis(100));
