@@ -263,10 +263,13 @@ fn prognosis_tightens_to_the_crossing_that_follows() {
         .find(|&k| (k..k + 3).all(|j| reps[j].health_index.is_some_and(|h| h >= limit)))
         .expect("crossing");
     let actual = (cross - first) as f64;
-    // The prediction at the first alarm comes from a few rising points only (measured
-    // error in the closing note); what must hold is that the prediction tightens as the
-    // wear goes on — ten operations after the first alarm it is within ±25 % of the
-    // crossing that follows.
+    // The prediction at the first alarm comes from a few rising points only: its median
+    // is within ±25 % of the crossing in about half of such cases, and its 90 % interval
+    // holds the crossing in about nine of ten (asserted over 200 simulated degradations
+    // in door/trend.rs; on this door it misses by a third of an operation: 90 % interval
+    // 26.3–103 operations, 26 followed — the index rises more slowly than linearly at the
+    // lowest severities). What must hold here is that the prediction tightens as the wear
+    // goes on — ten operations after the first alarm it is within ±25 %.
     let k = (first + 10).min(cross - 1);
     let pred = reps[k].ops_to_limit.expect("a prognosis while rising");
     let left = (cross - k) as f64;

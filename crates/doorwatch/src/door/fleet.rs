@@ -41,7 +41,6 @@ pub struct Fleet<'m> {
     pub(crate) consistency_limit: f64,
     pub(crate) pca: &'m PcaModel,
     pub(crate) directions: Vec<HealthDirection>,
-    pub(crate) z: f64,
     pub(crate) calibrated: bool,
 }
 
@@ -131,7 +130,6 @@ impl<'m> Fleet<'m> {
                 .map_err(DoorError::from)?,
             pca,
             directions,
-            z: super::trend::z_two_sided(cfg.confidence),
             calibrated: cal.is_some(),
             cfg,
         })

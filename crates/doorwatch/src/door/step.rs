@@ -3,7 +3,7 @@
 
 use super::fleet::{Fleet, M6, V6};
 use super::state::{DoorReport, DoorState, Phase};
-use super::trend::{hinge_fit, prognosis};
+use super::trend::{hinge_fit, prognosis_over_onsets};
 use crate::dataset::Operation;
 use crate::diagnose::{Diagnosis, DoorModel, Scratch, Verdict};
 
@@ -340,7 +340,7 @@ impl Fleet<'_> {
 
     /// The trend fit and prognosis of the highest class, and the trend alarm.
     fn trend(&self, state: &DoorState, d: &mut Diagnosis, report: &mut DoorReport) {
-        let mut best: Option<(usize, super::trend::HingeFit)> = None;
+        let mut best: Option<(usize, super::trend::HingeFit, Vec<f64>)> = None;
         for (c, w) in state.window.iter().enumerate() {
             let y: Vec<f64> = w.iter().copied().collect();
             let fit = match hinge_fit(&y, self.directions[c].sigma) {
@@ -356,18 +356,19 @@ impl Fleet<'_> {
                     None => continue,
                 },
             };
-            if best.is_none_or(|(_, b)| fit.level > b.level) {
-                best = Some((c, fit));
+            if best.as_ref().is_none_or(|(_, b, _)| fit.level > b.level) {
+                best = Some((c, fit, y));
             }
         }
-        let Some((c, fit)) = best else { return };
+        let Some((c, fit, y)) = best else { return };
         let name = &self.directions[c].name;
         report.health_index = Some(fit.level);
         report.health_class = Some(name.clone());
         if fit.slope_se.is_finite() {
             report.trend = Some(fit.slope);
         }
-        if let Some(p) = prognosis(&fit, self.cfg.limit, self.z) {
+        let sigma = self.directions[c].sigma;
+        if let Some(p) = prognosis_over_onsets(&y, sigma, self.cfg.limit, self.cfg.confidence) {
             let rate = self.rate(state);
             report.ops_to_limit = Some(p.ops_to_limit);
             if let Some(per_day) = rate {
