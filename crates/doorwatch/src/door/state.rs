@@ -144,7 +144,8 @@ pub struct DoorReport {
     pub health_class: Option<String>,
     /// Slope of the health index, per operation.
     pub trend: Option<f64>,
-    /// Operations until the health index reaches the limit.
+    /// Operations until the health index reaches the limit: the median over the onset
+    /// of the rise (`door::trend`); `None` unless the index is rising at `confidence`.
     pub ops_to_limit: Option<f64>,
     /// Days until then (from the door's operation rate).
     pub days_to_limit: Option<f64>,
