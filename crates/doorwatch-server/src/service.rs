@@ -203,8 +203,12 @@ pub fn parse_mqtt_url(url: &str) -> Result<(String, u16), ServerError> {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServiceConfig {
-    /// The SQLite history file (created if missing).
+    /// The history: a SQLite file (created if missing), or a PostgreSQL database's
+    /// `postgres://USER@HOST:PORT/DB[?sslmode=…]` URL (never with a password).
     pub db: PathBuf,
+    /// The PostgreSQL password's file (its first line); else `PGPASSWORD`.
+    #[serde(default)]
+    pub db_password_file: Option<PathBuf>,
     /// HTTP listen address, `IP:PORT` (port 0: any free port).
     pub listen: String,
     /// Also store each operation's raw samples (about 190 kB for two 3 s strokes at
@@ -241,6 +245,7 @@ impl Default for ServiceConfig {
     fn default() -> Self {
         ServiceConfig {
             db: PathBuf::from("doorwatch.sqlite"),
+            db_password_file: None,
             listen: "127.0.0.1:8080".into(),
             keep_samples: false,
             max_body_bytes: 16 << 20,
@@ -547,8 +552,9 @@ impl Service {
                 config.listen
             );
         }
-        let store = Store::open_bounded(
-            &config.db,
+        let target = crate::store::DbTarget::parse(&config.db, config.db_password_file.as_deref())?;
+        let store = Store::open_target(
+            &target,
             config.keep_samples,
             config.max_batch,
             engine.per_door().cloned(),

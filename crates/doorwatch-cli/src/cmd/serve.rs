@@ -60,9 +60,15 @@ pub struct Args {
         required_unless_present = "fake_diagnoser"
     )]
     pub model: Option<PathBuf>,
-    /// The SQLite history file; created (with its schema) if missing, migrated if old.
-    #[arg(long, value_name = "FILE", default_value = "doorwatch.sqlite")]
+    /// The history: a SQLite file, created (with its schema) if missing, migrated if
+    /// old; or a PostgreSQL database, postgres://USER@HOST:PORT/DB[?sslmode=disable|
+    /// prefer|require|verify-full] (several instances may share it). The password is
+    /// never in the URL: PGPASSWORD or --db-password-file.
+    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
     pub db: PathBuf,
+    /// The PostgreSQL password: the first line of this file (else PGPASSWORD).
+    #[arg(long, value_name = "FILE")]
+    pub db_password_file: Option<PathBuf>,
     /// HTTP address to listen on, IP:PORT (port 0 picks a free port; the address is
     /// printed on the first line of stdout).
     #[arg(long, value_name = "IP:PORT", default_value = "127.0.0.1:8080")]
@@ -289,6 +295,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let config = ServiceConfig {
         db: args.db.clone(),
+        db_password_file: args.db_password_file.clone(),
         listen: args.listen.clone(),
         keep_samples: args.keep_samples,
         max_body_bytes: args.max_body,
@@ -353,10 +360,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out,
         "  API        {url}/api/v1  (description: {url}/api/v1/openapi.json)"
     );
+    let is_pg = config
+        .db
+        .to_str()
+        .is_some_and(doorwatch_server::store::pg::is_postgres_url);
     let _ = writeln!(
         out,
-        "  database   {} (WAL, synchronous=FULL; raw samples {})",
+        "  database   {} ({}; raw samples {})",
         config.db.display(),
+        if is_pg {
+            "PostgreSQL, committed before acknowledged"
+        } else {
+            "WAL, synchronous=FULL"
+        },
         if config.keep_samples {
             "kept"
         } else {

@@ -40,8 +40,9 @@ pub enum Command {
 /// Arguments of `token create`.
 #[derive(Debug, clap::Args)]
 pub struct CreateArgs {
-    /// The service's SQLite history (created if missing).
-    #[arg(long, value_name = "FILE", default_value = "doorwatch.sqlite")]
+    /// The service's history: a SQLite file (created if missing) or a postgres:// URL
+    /// (password from PGPASSWORD).
+    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
     pub db: PathBuf,
     /// A name for the token, logged with every use (letters, digits, `-_.:`).
     #[arg(long, value_name = "NAME")]
@@ -57,8 +58,8 @@ pub struct CreateArgs {
 /// Arguments of `token list`.
 #[derive(Debug, clap::Args)]
 pub struct ListArgs {
-    /// The service's SQLite history.
-    #[arg(long, value_name = "FILE", default_value = "doorwatch.sqlite")]
+    /// The service's history: a SQLite file or a postgres:// URL (PGPASSWORD).
+    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
     pub db: PathBuf,
     /// Print JSON instead of a table.
     #[arg(long)]
@@ -68,8 +69,8 @@ pub struct ListArgs {
 /// Arguments of `token revoke`.
 #[derive(Debug, clap::Args)]
 pub struct RevokeArgs {
-    /// The service's SQLite history.
-    #[arg(long, value_name = "FILE", default_value = "doorwatch.sqlite")]
+    /// The service's history: a SQLite file or a postgres:// URL (PGPASSWORD).
+    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
     pub db: PathBuf,
     /// The token's name or id.
     #[arg(value_name = "NAME_OR_ID")]

@@ -3,11 +3,11 @@
 //! is ordered with the operations), and the queries list them. The rules are
 //! [`doorwatch::door::alarm`]'s.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::book::DoorBook;
 use super::error::{BatchError, StoreError};
 use super::views::{AlarmQuery, AlarmRecord, AlarmSeverity, Change};
-use super::write::step_err;
+use super::write::{finite, step_err};
 use super::writer::Reply;
 use crate::time::format_rfc3339_ms;
 use doorwatch::diagnose::Diagnosis;
@@ -59,10 +59,6 @@ fn alarm_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<AlarmRecord> {
         finding: r.get(19)?,
         note: r.get(20)?,
     })
-}
-
-fn finite(v: Option<f64>) -> Option<f64> {
-    v.filter(|x| x.is_finite())
 }
 
 /// Counts a fault verdict of `door_id` (operation `seq`, started `at_ms`) on the door's
@@ -195,7 +191,7 @@ pub(crate) fn act(
     }
 }
 
-impl Store {
+impl SqliteReads {
     /// Alarms, newest first (see [`AlarmQuery`]).
     pub fn alarms(&self, q: &AlarmQuery) -> Result<Vec<AlarmRecord>, StoreError> {
         let text = format!(

@@ -3,6 +3,9 @@
 //! kept in memory after, and written back in the transaction that changed them. A
 //! failed transaction is rolled back, and so is the book ([`DoorBook::forget`]): the
 //! next batch reads the doors again from what is committed.
+//!
+//! The book knows no SQL: it reads and writes through [`BookDb`], implemented by the
+//! SQLite transaction (here) and by the PostgreSQL one (`super::pg::write`).
 
 use super::error::BatchError;
 use super::views::StoredState;
@@ -29,6 +32,82 @@ impl PerDoor {
     /// The prepared model; fails when the model cannot carry door state.
     pub fn fleet(&self) -> Result<Fleet<'_>, doorwatch::door::DoorError> {
         Fleet::new(&self.model, self.config.clone())
+    }
+}
+
+/// The rows the book reads and writes, in the batch's transaction.
+pub(crate) trait BookDb {
+    /// The door's stored state row: `(version, state JSON, report JSON)`.
+    fn read_state(
+        &self,
+        path: &Path,
+        door_id: &str,
+    ) -> Result<Option<(i64, String, Option<String>)>, BatchError>;
+    /// The door's newest alarm that is not closed.
+    fn read_active_alarm(&self, path: &Path, door_id: &str)
+    -> Result<Option<i64>, BatchError>;
+    /// Inserts or replaces the door's state row.
+    fn write_state(
+        &self,
+        path: &Path,
+        door_id: &str,
+        state: &str,
+        report: Option<&str>,
+        seq: i64,
+    ) -> Result<(), BatchError>;
+}
+
+fn sqlite_err(path: &Path, step: &'static str) -> impl Fn(rusqlite::Error) -> BatchError {
+    super::write::step_err(path, step)
+}
+
+impl BookDb for Transaction<'_> {
+    fn read_state(
+        &self,
+        path: &Path,
+        door_id: &str,
+    ) -> Result<Option<(i64, String, Option<String>)>, BatchError> {
+        self.query_row(
+            "SELECT version, state, report FROM door_state WHERE door_id = ?1",
+            [door_id],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .optional()
+        .map_err(sqlite_err(path, "read door state"))
+    }
+
+    fn read_active_alarm(
+        &self,
+        path: &Path,
+        door_id: &str,
+    ) -> Result<Option<i64>, BatchError> {
+        self.query_row(
+            "SELECT max(alarm_id) FROM alarms WHERE door_id = ?1 AND state != 'closed'",
+            [door_id],
+            |r| r.get(0),
+        )
+        .map_err(sqlite_err(path, "find active alarm"))
+    }
+
+    fn write_state(
+        &self,
+        path: &Path,
+        door_id: &str,
+        state: &str,
+        report: Option<&str>,
+        seq: i64,
+    ) -> Result<(), BatchError> {
+        self.prepare_cached(
+            "INSERT INTO door_state (door_id, version, state, report, updated_seq)
+             VALUES (?1, ?2, ?3, ?4, ?5)
+             ON CONFLICT (door_id) DO UPDATE SET version = excluded.version,
+                state = excluded.state, report = excluded.report,
+                updated_seq = excluded.updated_seq",
+        )
+        .map_err(sqlite_err(path, "prepare"))?
+        .execute(params![door_id, i64::from(STATE_VERSION), state, report, seq])
+        .map_err(sqlite_err(path, "write door state"))?;
+        Ok(())
     }
 }
 
@@ -62,14 +141,6 @@ impl DoorBook {
         }
     }
 
-    fn sql(&self, step: &'static str) -> impl Fn(rusqlite::Error) -> BatchError + '_ {
-        move |source| BatchError::Sqlite {
-            path: self.path.clone(),
-            step,
-            source,
-        }
-    }
-
     /// The per-door judge, if the service has one.
     pub(crate) fn per_door(&self) -> Option<&PerDoor> {
         self.per_door.as_ref()
@@ -78,18 +149,11 @@ impl DoorBook {
     /// The door's state, read from the database (or new) the first time.
     pub(crate) fn state(
         &mut self,
-        tx: &Transaction<'_>,
+        tx: &dyn BookDb,
         door_id: &str,
     ) -> Result<&mut StoredState, BatchError> {
         if !self.states.contains_key(door_id) {
-            let row: Option<(i64, String, Option<String>)> = tx
-                .query_row(
-                    "SELECT version, state, report FROM door_state WHERE door_id = ?1",
-                    [door_id],
-                    |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
-                )
-                .optional()
-                .map_err(self.sql("read door state"))?;
+            let row = tx.read_state(&self.path, door_id)?;
             let stored = match row {
                 None => StoredState {
                     state: DoorState::new(door_id),
@@ -136,7 +200,7 @@ impl DoorBook {
     /// the operation arrived late).
     pub(crate) fn judge(
         &mut self,
-        tx: &Transaction<'_>,
+        tx: &dyn BookDb,
         fleet: &Fleet<'_>,
         op: &Operation,
         est: Estimated,
@@ -162,7 +226,7 @@ impl DoorBook {
     /// Returns false when the door had no operation yet (nothing to re-commission).
     pub(crate) fn recommission(
         &mut self,
-        tx: &Transaction<'_>,
+        tx: &dyn BookDb,
         door_id: &str,
     ) -> Result<bool, BatchError> {
         let stored = self.state(tx, door_id)?;
@@ -178,19 +242,13 @@ impl DoorBook {
     /// The door's active (open or acknowledged) alarm.
     pub(crate) fn active_alarm(
         &mut self,
-        tx: &Transaction<'_>,
+        tx: &dyn BookDb,
         door_id: &str,
     ) -> Result<Option<i64>, BatchError> {
         if let Some(a) = self.active.get(door_id) {
             return Ok(*a);
         }
-        let a: Option<i64> = tx
-            .query_row(
-                "SELECT max(alarm_id) FROM alarms WHERE door_id = ?1 AND state != 'closed'",
-                [door_id],
-                |r| r.get(0),
-            )
-            .map_err(self.sql("find active alarm"))?;
+        let a = tx.read_active_alarm(&self.path, door_id)?;
         self.active.insert(door_id.to_string(), a);
         Ok(a)
     }
@@ -201,16 +259,7 @@ impl DoorBook {
     }
 
     /// Writes the states changed since the last flush (in the batch's transaction).
-    pub(crate) fn flush(&mut self, tx: &Transaction<'_>, seq: i64) -> Result<(), BatchError> {
-        let mut st = tx
-            .prepare_cached(
-                "INSERT INTO door_state (door_id, version, state, report, updated_seq)
-                 VALUES (?1, ?2, ?3, ?4, ?5)
-                 ON CONFLICT (door_id) DO UPDATE SET version = excluded.version,
-                    state = excluded.state, report = excluded.report,
-                    updated_seq = excluded.updated_seq",
-            )
-            .map_err(self.sql("prepare"))?;
+    pub(crate) fn flush(&mut self, tx: &dyn BookDb, seq: i64) -> Result<(), BatchError> {
         for door in std::mem::take(&mut self.dirty) {
             let Some(s) = self.states.get(&door) else {
                 continue;
@@ -222,14 +271,7 @@ impl DoorBook {
                 ),
                 None => None,
             };
-            st.execute(params![
-                door,
-                i64::from(STATE_VERSION),
-                s.state.to_json(),
-                report,
-                seq
-            ])
-            .map_err(self.sql("write door state"))?;
+            tx.write_state(&self.path, &door, &s.state.to_json(), report.as_deref(), seq)?;
         }
         Ok(())
     }

@@ -15,6 +15,22 @@ pub enum StoreError {
         /// The underlying error.
         source: rusqlite::Error,
     },
+    /// A PostgreSQL error.
+    #[error("database {db}: {source}")]
+    Postgres {
+        /// The database's URL (never with a password).
+        db: String,
+        /// The underlying error.
+        source: postgres::Error,
+    },
+    /// The `--db` URL or its password cannot be used.
+    #[error("database URL {url}: {message}")]
+    DbUrl {
+        /// The URL as given (a password in it is refused, never shown).
+        url: String,
+        /// What is wrong.
+        message: String,
+    },
     /// The database was written by a newer doorwatch.
     #[error(
         "database {path} has schema version {found}, newer than this doorwatch knows ({known}); upgrade doorwatch"
@@ -121,6 +137,16 @@ pub enum BatchError {
         /// The underlying error.
         source: rusqlite::Error,
     },
+    /// PostgreSQL refused a step of the transaction.
+    #[error("database {db}: {step}: {source}")]
+    Postgres {
+        /// The database's URL (never with a password).
+        db: String,
+        /// The step that failed.
+        step: &'static str,
+        /// The underlying error.
+        source: postgres::Error,
+    },
     /// A stored diagnosis (of an earlier copy of a retried operation) is unreadable, or
     /// a new one does not serialise.
     #[error("database {path}: stored row {what} is corrupt: {message}")]
@@ -138,6 +164,14 @@ pub enum BatchError {
 pub(crate) fn sql(path: &std::path::Path) -> impl Fn(rusqlite::Error) -> StoreError + '_ {
     move |source| StoreError::Sqlite {
         path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Maps a PostgreSQL error of `db` to a [`StoreError::Postgres`].
+pub(crate) fn pg(db: &str) -> impl Fn(postgres::Error) -> StoreError + '_ {
+    move |source| StoreError::Postgres {
+        db: db.to_string(),
         source,
     }
 }

@@ -1,7 +1,7 @@
 //! Maintenance events in SQLite: stored by the writer (ordered with the operations),
 //! re-commissioning the door after `maintenance` or `replacement`, and listed per door.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::book::DoorBook;
 use super::error::{BatchError, StoreError};
 use super::views::{EventRecord, NewEvent, StoredState};
@@ -67,7 +67,7 @@ fn kind_of(s: &str) -> rusqlite::Result<EventKind> {
         })
 }
 
-impl Store {
+impl SqliteReads {
     /// A door's events, in time order.
     pub fn events(&self, door_id: &str) -> Result<Vec<EventRecord>, StoreError> {
         self.read(|c| {

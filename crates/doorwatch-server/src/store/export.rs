@@ -4,7 +4,7 @@
 //! an operation stored without them (the service runs without `--keep-samples`) is
 //! counted in [`Labelled::without_samples`] and left out, never silently.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::codec::decode_strokes;
 use super::error::{StoreError, sql};
 use doorwatch::door::alarm::Finding;
@@ -48,14 +48,15 @@ pub struct Labelled {
     pub truncated: bool,
 }
 
-struct Row {
-    seq: i64,
-    door_id: String,
-    operation_id: String,
-    profile_s: f64,
-    started_ms: Option<i64>,
-    ambient_c: Option<f64>,
-    samples: Option<(i64, i64, Vec<u8>)>,
+/// An operation of the labelled set as read (either backend).
+pub(crate) struct Row {
+    pub(crate) seq: i64,
+    pub(crate) door_id: String,
+    pub(crate) operation_id: String,
+    pub(crate) profile_s: f64,
+    pub(crate) started_ms: Option<i64>,
+    pub(crate) ambient_c: Option<f64>,
+    pub(crate) samples: Option<(i64, i64, Vec<u8>)>,
 }
 
 const ROW: &str = "SELECT o.seq, o.door_id, o.operation_id, o.profile_s, o.started_ms, o.ambient_c,
@@ -137,42 +138,57 @@ pub fn labelled_from(
             .collect::<rusqlite::Result<_>>()
             .map_err(&e)?;
         rows.extend(normal);
-        for (r, label) in rows {
-            if !seen.insert(r.seq) {
-                continue;
-            }
-            let Some((open_n, close_n, data)) = r.samples else {
-                out.without_samples += 1;
-                continue;
-            };
-            if out.operations.len() >= q.limit {
-                out.truncated = true;
-                return Ok(out);
-            }
-            let strokes: Strokes = decode_strokes(
-                usize::try_from(open_n).unwrap_or(0),
-                usize::try_from(close_n).unwrap_or(0),
-                &data,
-            )
-            .map_err(|m| StoreError::Corrupt {
-                path: path.to_path_buf(),
-                what: format!("samples of {}/{}", r.door_id, r.operation_id),
-                message: m,
-            })?;
-            out.operations.push(Operation {
-                operation_id: format!("{}__{}", r.door_id, r.operation_id),
-                door_id: r.door_id,
-                profile_s: r.profile_s,
-                label: Some(label),
-                started_at: r
-                    .started_ms
-                    .and_then(|ms| jiff::Timestamp::from_millisecond(ms).ok()),
-                ambient_c: r.ambient_c,
-                strokes,
-            });
+        if take(&mut out, &mut seen, rows, q, path)? {
+            return Ok(out);
         }
     }
     Ok(out)
+}
+
+/// Adds `rows` (each with its label) to `out`, each operation once (`seen`), counting
+/// those without samples. True when `q.limit` cut the set short.
+pub(crate) fn take(
+    out: &mut Labelled,
+    seen: &mut BTreeSet<i64>,
+    rows: Vec<(Row, String)>,
+    q: &LabelledQuery,
+    path: &Path,
+) -> Result<bool, StoreError> {
+    for (r, label) in rows {
+        if !seen.insert(r.seq) {
+            continue;
+        }
+        let Some((open_n, close_n, data)) = r.samples else {
+            out.without_samples += 1;
+            continue;
+        };
+        if out.operations.len() >= q.limit {
+            out.truncated = true;
+            return Ok(true);
+        }
+        let strokes: Strokes = decode_strokes(
+            usize::try_from(open_n).unwrap_or(0),
+            usize::try_from(close_n).unwrap_or(0),
+            &data,
+        )
+        .map_err(|m| StoreError::Corrupt {
+            path: path.to_path_buf(),
+            what: format!("samples of {}/{}", r.door_id, r.operation_id),
+            message: m,
+        })?;
+        out.operations.push(Operation {
+            operation_id: format!("{}__{}", r.door_id, r.operation_id),
+            door_id: r.door_id,
+            profile_s: r.profile_s,
+            label: Some(label),
+            started_at: r
+                .started_ms
+                .and_then(|ms| jiff::Timestamp::from_millisecond(ms).ok()),
+            ambient_c: r.ambient_c,
+            strokes,
+        });
+    }
+    Ok(false)
 }
 
 /// Opens a database file read-only (the service may be running); with its schema
@@ -202,7 +218,7 @@ pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> 
     labelled_from(&c, path, q)
 }
 
-impl Store {
+impl SqliteReads {
     /// The labelled set (see [`labelled_from`]).
     pub fn labelled(&self, q: &LabelledQuery) -> Result<Labelled, StoreError> {
         let path = self.path.clone();

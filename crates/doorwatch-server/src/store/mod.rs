@@ -1,3 +1,8 @@
+//! The history store: a SQLite file (the embedded default) or a PostgreSQL database
+//! ([`pg`], `--db postgres://…`, for several instances on one database), behind one
+//! interface: [`Store`]'s writes (the writer thread's batch function, one per backend)
+//! and [`Reads`] (the queries, one implementation per backend).
+//!
 //! The SQLite history: one file, WAL journal, `synchronous=FULL`.
 //!
 //! A transaction is on disk (the WAL fsynced) when `COMMIT` returns, so an operation
@@ -20,10 +25,12 @@
 //! - [`tokens`]: API tokens (hashed secrets);
 //! - [`prune`]: retention (old operations and samples, in bounded steps);
 //! - `queries`: the read pool and the queries;
-//! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit.
+//! - [`error`]: [`StoreError`], and [`BatchError`] for a failed group commit;
+//! - `reads`: the [`Reads`] trait (the queries) and its SQLite implementation;
+//! - [`pg`]: the PostgreSQL backend (the same schema versions, writes and queries).
 //!
-//! [`Store`]'s public methods are the whole interface the service uses (submit, close,
-//! `last_seq`, `commits`, and the queries): the surface a storage trait would have.
+//! [`Store`]'s public methods and [`Reads`] (reached through `Store`) are the whole
+//! interface the service uses (submit, close, `last_seq`, `commits`, and the queries).
 
 mod alarms;
 mod book;
@@ -32,8 +39,10 @@ pub mod error;
 mod events;
 pub mod export;
 pub mod fingerprint;
+pub mod pg;
 pub mod prune;
 mod queries;
+mod reads;
 pub mod rejected;
 pub mod schema;
 pub mod tokens;
@@ -46,6 +55,7 @@ pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
 pub use rejected::{NewRejected, RejectedRecord};
+pub use reads::Reads;
 pub use schema::{MIGRATIONS, migrate};
 pub use tokens::{TokenRecord, Tokens};
 pub use views::{
@@ -64,11 +74,58 @@ use std::sync::Arc;
 /// The default bound of the writer's queue ([`Store::open`]).
 pub const DEFAULT_WRITER_QUEUE: usize = 1024;
 
-/// The history store: a writer thread (group commit) and a pool of readers.
+/// Where the history is: a SQLite file, or a PostgreSQL database.
+#[derive(Debug, Clone)]
+pub enum DbTarget {
+    /// A SQLite file.
+    Sqlite(PathBuf),
+    /// A PostgreSQL database (`postgres://…`).
+    Postgres(pg::PgTarget),
+}
+
+impl DbTarget {
+    /// `db` as given to `--db`: a `postgres://`/`postgresql://` URL (its password from
+    /// `password_file`, else `PGPASSWORD`), or else a SQLite file's path.
+    pub fn parse(db: &Path, password_file: Option<&Path>) -> Result<DbTarget, StoreError> {
+        match db.to_str() {
+            Some(url) if pg::is_postgres_url(url) => {
+                Ok(DbTarget::Postgres(pg::PgTarget::parse(url, password_file)?))
+            }
+            _ => {
+                if password_file.is_some() {
+                    return Err(StoreError::DbUrl {
+                        url: db.display().to_string(),
+                        message: "--db-password-file goes with a postgres:// URL".into(),
+                    });
+                }
+                Ok(DbTarget::Sqlite(db.to_path_buf()))
+            }
+        }
+    }
+
+    /// As shown in messages: the file, or the URL (never with a password).
+    pub fn shown(&self) -> String {
+        match self {
+            DbTarget::Sqlite(p) => p.display().to_string(),
+            DbTarget::Postgres(t) => t.shown().to_string(),
+        }
+    }
+}
+
+/// The history store: a writer thread (group commit) and the read side.
 pub struct Store {
     path: PathBuf,
     writer: writer::Writer,
-    readers: queries::Readers,
+    reads: Box<dyn Reads>,
+}
+
+impl std::ops::Deref for Store {
+    type Target = dyn Reads;
+
+    /// The queries ([`Reads`]) of the backend.
+    fn deref(&self) -> &Self::Target {
+        &*self.reads
+    }
 }
 
 impl Store {
@@ -92,7 +149,8 @@ impl Store {
     }
 
     /// [`Store::open`] with at most `queue` writes waiting for the writer; one more is
-    /// answered [`StoreError::Busy`] at once.
+    /// answered [`StoreError::Busy`] at once. `path` may be a `postgres://` URL
+    /// ([`DbTarget::parse`]).
     pub fn open_bounded(
         path: &Path,
         keep_samples: bool,
@@ -100,6 +158,29 @@ impl Store {
         per_door: Option<PerDoor>,
         queue: usize,
     ) -> Result<Store, StoreError> {
+        let target = DbTarget::parse(path, None)?;
+        Self::open_target(&target, keep_samples, max_batch, per_door, queue)
+    }
+
+    /// Opens the history `target` names (see [`Store::open_bounded`]).
+    pub fn open_target(
+        target: &DbTarget,
+        keep_samples: bool,
+        max_batch: usize,
+        per_door: Option<PerDoor>,
+        queue: usize,
+    ) -> Result<Store, StoreError> {
+        let path = match target {
+            DbTarget::Sqlite(p) => p.as_path(),
+            DbTarget::Postgres(t) => {
+                let (writer, reads) = pg::open(t, keep_samples, max_batch, per_door, queue)?;
+                return Ok(Store {
+                    path: PathBuf::from(t.shown()),
+                    writer,
+                    reads,
+                });
+            }
+        };
         let mut conn = schema::open_writer(path)?;
         let last: i64 = conn
             .query_row("SELECT COALESCE(max(seq), 0) FROM operations", [], |r| {
@@ -114,13 +195,27 @@ impl Store {
         Ok(Store {
             path: path.to_path_buf(),
             writer,
-            readers: queries::Readers::default(),
+            reads: Box::new(reads::SqliteReads::new(path.to_path_buf())),
         })
     }
 
-    /// The database file.
+    /// The database file, or the PostgreSQL URL (never with a password).
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Every door with its latest verdict and counts, by door id.
+    pub fn doors(&self) -> Result<Vec<DoorSummary>, StoreError> {
+        self.reads.doors_page(None, usize::MAX)
+    }
+
+    /// One door's summary, if it has operations.
+    pub fn door(&self, door_id: &str) -> Result<Option<DoorSummary>, StoreError> {
+        Ok(self
+            .reads
+            .doors_page(None, usize::MAX)?
+            .into_iter()
+            .find(|d| d.door_id == door_id))
     }
 
     /// The `seq` of the newest committed operation (0 when empty): changes exactly when

@@ -2,7 +2,7 @@
 //! writer) and the queries of the API and the dashboard, each answering with
 //! [`super::views`] types.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::codec::decode_strokes;
 use super::error::{StoreError, sql};
 use super::schema::BUSY_TIMEOUT;
@@ -17,12 +17,12 @@ use std::sync::Mutex;
 
 /// Idle read-only connections kept for reuse (at most [`POOL`]).
 #[derive(Default)]
-pub(crate) struct Readers(Mutex<Vec<Connection>>);
+pub(crate) struct Readers(pub(super) Mutex<Vec<Connection>>);
 
 /// The most idle read connections kept.
 const POOL: usize = 8;
 
-impl Store {
+impl SqliteReads {
     pub(super) fn read<R>(
         &self,
         f: impl FnOnce(&Connection) -> rusqlite::Result<R>,
@@ -71,11 +71,6 @@ impl Store {
         })
     }
 
-    /// Every door with its latest verdict and counts, by door id.
-    pub fn doors(&self) -> Result<Vec<DoorSummary>, StoreError> {
-        self.doors_page(None, usize::MAX)
-    }
-
     /// At most `limit` doors with ids after `after`, by door id (a paging cursor: pass
     /// the last id seen).
     pub fn doors_page(
@@ -111,11 +106,6 @@ impl Store {
             })?;
             rows.collect()
         })
-    }
-
-    /// One door's summary, if it has operations.
-    pub fn door(&self, door_id: &str) -> Result<Option<DoorSummary>, StoreError> {
-        Ok(self.doors()?.into_iter().find(|d| d.door_id == door_id))
     }
 
     /// Whether the door has any stored operation.
@@ -275,7 +265,7 @@ fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
     })
 }
 
-impl Store {
+impl SqliteReads {
     /// The setting of the door's latest operation (by start time), if it has any.
     pub fn latest_profile(&self, door_id: &str) -> Result<Option<f64>, StoreError> {
         self.read(|c| {

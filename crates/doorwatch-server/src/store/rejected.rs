@@ -3,7 +3,7 @@
 //! (`GET /api/v1/rejected`). Written by the writer thread like everything else, so a
 //! dead letter is acknowledged only after its commit.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::error::{BatchError, StoreError};
 use super::views::Origin;
 use super::write::step_err;
@@ -141,7 +141,7 @@ pub(crate) fn write_rejected(
     Ok(Ok(Reply::Rejected(id)))
 }
 
-impl Store {
+impl SqliteReads {
     /// Dead letters, newest first: at most `limit`, and with `after`, only those listed
     /// after that one (older: `rejected_id < after`), for paging.
     pub fn rejected(

@@ -1,7 +1,7 @@
 //! API tokens in the history file: create (the secret is returned once, only its hash
 //! stored), list, revoke, and the lookup the service makes for every request.
 
-use super::Store;
+use super::reads::SqliteReads;
 use super::error::{StoreError, sql};
 use crate::auth::{AuthError, DoorPattern, Principal, Scope, Scopes, Secret, check_name};
 use crate::time::{format_rfc3339_ms, now_ms};
@@ -38,46 +38,100 @@ impl TokenRecord {
     }
 }
 
-const COLUMNS: &str = "token_id, name, scopes, doors, created_ms, revoked_ms";
+pub(crate) const COLUMNS: &str = "token_id, name, scopes, doors, created_ms, revoked_ms";
 
 fn record(path: &Path, r: &rusqlite::Row<'_>) -> Result<TokenRecord, StoreError> {
     let get = |e: rusqlite::Error| sql(path)(e);
-    let id: String = r.get(0).map_err(get)?;
+    token_record(
+        path,
+        r.get(0).map_err(get)?,
+        r.get(1).map_err(get)?,
+        &r.get::<_, String>(2).map_err(get)?,
+        r.get(3).map_err(get)?,
+        r.get(4).map_err(get)?,
+        r.get(5).map_err(get)?,
+    )
+}
+
+/// A token from its stored columns ([`COLUMNS`]); either backend.
+pub(crate) fn token_record(
+    path: &Path,
+    id: String,
+    name: String,
+    scopes: &str,
+    doors: Option<String>,
+    created_ms: i64,
+    revoked_ms: Option<i64>,
+) -> Result<TokenRecord, StoreError> {
     let corrupt = |message: String| StoreError::Corrupt {
         path: path.to_path_buf(),
         what: format!("token {id}"),
         message,
     };
-    let scopes: String = r.get(2).map_err(get)?;
-    let doors: Option<String> = r.get(3).map_err(get)?;
-    let revoked: Option<i64> = r.get(5).map_err(get)?;
     Ok(TokenRecord {
         token_id: id.clone(),
-        name: r.get(1).map_err(get)?,
-        scopes: Scopes::parse(&scopes).map_err(|e| corrupt(e.to_string()))?,
+        name,
+        scopes: Scopes::parse(scopes).map_err(|e| corrupt(e.to_string()))?,
         doors: doors
             .map(|d| DoorPattern::parse(&d))
             .transpose()
             .map_err(|e| corrupt(e.to_string()))?,
-        created_at: format_rfc3339_ms(r.get(4).map_err(get)?),
-        revoked_at: revoked.map(format_rfc3339_ms),
+        created_at: format_rfc3339_ms(created_ms),
+        revoked_at: revoked_ms.map(format_rfc3339_ms),
     })
 }
 
-/// The token table of one history file, for `doorwatch token` (its own connection;
-/// the service may run meanwhile).
+/// The token table of one history (a SQLite file or a PostgreSQL database), for
+/// `doorwatch token` (its own connection; the service may run meanwhile).
 pub struct Tokens {
-    conn: Connection,
+    db: TokensDb,
     path: PathBuf,
 }
 
+enum TokensDb {
+    Sqlite(Connection),
+    Postgres(std::sync::Mutex<super::pg::tokens::PgTokens>),
+}
+
 impl Tokens {
-    /// Opens the history file (created and migrated if needed).
+    /// Opens the history file (created and migrated if needed), or the PostgreSQL
+    /// database of a `postgres://` URL (password from `PGPASSWORD`).
     pub fn open(path: &Path) -> Result<Tokens, StoreError> {
-        Ok(Tokens {
-            conn: super::schema::open_writer(path)?,
-            path: path.to_path_buf(),
-        })
+        Self::open_db(&super::DbTarget::parse(path, None)?)
+    }
+
+    /// Opens the history `target` names (created and migrated if needed).
+    pub fn open_db(target: &super::DbTarget) -> Result<Tokens, StoreError> {
+        match target {
+            super::DbTarget::Sqlite(path) => Ok(Tokens {
+                db: TokensDb::Sqlite(super::schema::open_writer(path)?),
+                path: path.clone(),
+            }),
+            super::DbTarget::Postgres(t) => Ok(Tokens {
+                db: TokensDb::Postgres(std::sync::Mutex::new(super::pg::tokens::PgTokens::open(
+                    t,
+                )?)),
+                path: PathBuf::from(t.shown()),
+            }),
+        }
+    }
+
+    fn pg(&self) -> Option<std::sync::MutexGuard<'_, super::pg::tokens::PgTokens>> {
+        match &self.db {
+            TokensDb::Postgres(m) => Some(m.lock().unwrap_or_else(|p| p.into_inner())),
+            TokensDb::Sqlite(_) => None,
+        }
+    }
+
+    fn name_taken(&self, name: &str) -> Result<bool, StoreError> {
+        match &self.db {
+            TokensDb::Sqlite(c) => Ok(c
+                .query_row("SELECT 1 FROM tokens WHERE name = ?1", [name], |_| Ok(true))
+                .optional()
+                .map_err(sql(&self.path))?
+                .is_some()),
+            TokensDb::Postgres(_) => self.pg().map_or(Ok(false), |mut p| p.name_taken(name)),
+        }
     }
 
     /// Creates a token; returns its record and its text (shown once, stored nowhere).
@@ -91,32 +145,41 @@ impl Tokens {
         if doors.is_some() && !scopes.has(Scope::Ingest) {
             return Err(AuthError::PatternWithoutIngest.into());
         }
-        let e = sql(&self.path);
-        let taken: bool = self
-            .conn
-            .query_row("SELECT 1 FROM tokens WHERE name = ?1", [name], |_| Ok(true))
-            .optional()
-            .map_err(&e)?
-            .is_some();
-        if taken {
+        if self.name_taken(name)? {
             return Err(StoreError::TokenExists { name: name.into() });
         }
         let secret = Secret::generate()?;
         let now = now_ms();
-        self.conn
-            .execute(
-                "INSERT INTO tokens (token_id, name, scopes, doors, secret_hash, created_ms)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-                params![
-                    secret.id,
-                    name,
-                    scopes.to_string(),
-                    doors.as_ref().map(|d| d.to_string()),
-                    &secret.hash()[..],
-                    now
-                ],
-            )
-            .map_err(&e)?;
+        let doors_text = doors.as_ref().map(|d| d.to_string());
+        match &self.db {
+            TokensDb::Sqlite(c) => {
+                c.execute(
+                    "INSERT INTO tokens (token_id, name, scopes, doors, secret_hash, created_ms)
+                     VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                    params![
+                        secret.id,
+                        name,
+                        scopes.to_string(),
+                        doors_text,
+                        &secret.hash()[..],
+                        now
+                    ],
+                )
+                .map_err(sql(&self.path))?;
+            }
+            TokensDb::Postgres(_) => {
+                if let Some(mut p) = self.pg() {
+                    p.insert(
+                        &secret.id,
+                        name,
+                        &scopes.to_string(),
+                        doors_text.as_deref(),
+                        &secret.hash()[..],
+                        now,
+                    )?;
+                }
+            }
+        }
         let rec = TokenRecord {
             token_id: secret.id.clone(),
             name: name.into(),
@@ -130,22 +193,29 @@ impl Tokens {
 
     /// Every token, oldest first.
     pub fn list(&self) -> Result<Vec<TokenRecord>, StoreError> {
-        list(&self.conn, &self.path)
+        match &self.db {
+            TokensDb::Sqlite(c) => list(c, &self.path),
+            TokensDb::Postgres(_) => self.pg().map_or(Ok(Vec::new()), |mut p| p.list()),
+        }
     }
 
     /// Revokes the token with this name or id (at once for new requests; the service
     /// caches a looked-up token for at most [`crate::access::TOKEN_CACHE_MS`]).
     pub fn revoke(&self, name_or_id: &str) -> Result<TokenRecord, StoreError> {
-        let e = sql(&self.path);
-        let n = self
-            .conn
-            .execute(
-                "UPDATE tokens SET revoked_ms = ?2
-                 WHERE (name = ?1 OR token_id = ?1) AND revoked_ms IS NULL",
-                params![name_or_id, now_ms()],
-            )
-            .map_err(&e)?;
-        let found = list(&self.conn, &self.path)?
+        let n = match &self.db {
+            TokensDb::Sqlite(c) => c
+                .execute(
+                    "UPDATE tokens SET revoked_ms = ?2
+                     WHERE (name = ?1 OR token_id = ?1) AND revoked_ms IS NULL",
+                    params![name_or_id, now_ms()],
+                )
+                .map_err(sql(&self.path))?,
+            TokensDb::Postgres(_) => self
+                .pg()
+                .map_or(Ok(0), |mut p| p.revoke(name_or_id, now_ms()))?,
+        };
+        let found = self
+            .list()?
             .into_iter()
             .find(|t| t.name == name_or_id || t.token_id == name_or_id);
         match found {
@@ -172,7 +242,7 @@ fn list(conn: &Connection, path: &Path) -> Result<Vec<TokenRecord>, StoreError> 
     Ok(out)
 }
 
-impl Store {
+impl SqliteReads {
     /// The token with this id and the hash of its secret (`None`: no such token).
     pub fn token(&self, token_id: &str) -> Result<Option<(TokenRecord, Vec<u8>)>, StoreError> {
         let path = self.path.clone();

@@ -5,7 +5,7 @@
 //! the stored copy; a different one under a stored id is a conflict. Any other failure
 //! fails the whole batch: the transaction is dropped, so it is rolled back.
 
-use super::book::DoorBook;
+use super::book::{BookDb, DoorBook};
 use super::codec::encode_strokes;
 use super::error::{BatchError, StoreError};
 use super::fingerprint::fingerprint;
@@ -13,15 +13,15 @@ use super::views::{Origin, Written, train_of};
 use super::writer::{Judgement, Reply, Work, WriteJob};
 use crate::time::format_rfc3339_ms;
 use doorwatch::Operation;
-use doorwatch::diagnose::Verdict;
-use doorwatch::door::{Fleet, observation};
+use doorwatch::diagnose::{Diagnosis, Verdict};
+use doorwatch::door::{DoorReport, Fleet, observation};
 use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, params};
 use std::path::Path;
 
 /// The answer for each job of a batch (in order), and the newest `seq` written.
 pub(crate) type BatchResult = (Vec<Result<Reply, StoreError>>, Option<i64>);
 
-fn finite(v: Option<f64>) -> Option<f64> {
+pub(crate) fn finite(v: Option<f64>) -> Option<f64> {
     v.filter(|x| x.is_finite())
 }
 
@@ -66,15 +66,7 @@ fn write_all(
     let mut newest = None;
     let now = crate::time::now_ms();
     let per_door = book.per_door().cloned();
-    let fleet = per_door
-        .as_ref()
-        .map(|p| p.fleet())
-        .transpose()
-        .map_err(|err| BatchError::Corrupt {
-            path: path.to_path_buf(),
-            what: "the model".into(),
-            message: err.to_string(),
-        })?;
+    let fleet = fleet_of(path, per_door.as_ref())?;
     for job in batch.iter_mut() {
         let res = match &mut job.work {
             Work::Operation {
@@ -143,11 +135,6 @@ impl Op<'_, '_> {
     ) -> Result<Result<Reply, StoreError>, BatchError> {
         let (tx, path, now) = (self.tx, self.path, self.now);
         let e = |step: &'static str| step_err(path, step);
-        let corrupt = |message: String| BatchError::Corrupt {
-            path: path.to_path_buf(),
-            what: format!("{}/{}", op.door_id, op.operation_id),
-            message,
-        };
         let fp = fingerprint(op) as i64;
         let existing = tx
             .prepare_cached(
@@ -168,57 +155,12 @@ impl Op<'_, '_> {
             })
             .optional()
             .map_err(e("find operation"))?;
-        if let Some((seq, received_ms, stored_fp, diag, report, alarm_id, late)) = existing {
-            if stored_fp != fp {
-                return Ok(Err(StoreError::Conflict {
-                    door_id: op.door_id.clone(),
-                    operation_id: op.operation_id.clone(),
-                    received_at: format_rfc3339_ms(received_ms),
-                }));
-            }
-            let diagnosis =
-                serde_json::from_str(&diag).map_err(|err| corrupt(format!("diagnosis: {err}")))?;
-            let door = report
-                .map(|r| serde_json::from_str(&r))
-                .transpose()
-                .map_err(|err| corrupt(format!("door report: {err}")))?;
-            return Ok(Ok(Reply::Operation(Box::new(Written {
-                seq,
-                received_ms,
-                duplicate: true,
-                diagnosis,
-                door,
-                alarm_id,
-                late,
-            }))));
+        if let Some(found) = existing {
+            return stored_copy(path, op, fp, found);
         }
-        let (d, report, late) = match judgement {
-            Some(Judgement::Done(d)) => (d, None, false),
-            Some(Judgement::Estimated(est)) => {
-                let fleet = self.fleet.ok_or_else(|| {
-                    corrupt("estimated, but the store has no per-door model".into())
-                })?;
-                let mut obs = observation(op);
-                if obs.t.is_none() {
-                    obs.t = Some(now as f64 / 1000.0);
-                }
-                let j = book.judge(tx, fleet, op, est, obs)?;
-                (j.diagnosis, Some(j.report), j.late)
-            }
-            None => return Err(corrupt("judged twice".into())),
-        };
-        let json = serde_json::to_string(&d)
-            .map_err(|err| corrupt(format!("diagnosis does not serialise: {err}")))?;
-        let report_json = report
-            .as_ref()
-            .map(serde_json::to_string)
-            .transpose()
-            .map_err(|err| corrupt(format!("door report does not serialise: {err}")))?;
-        let p = d
-            .params
-            .map(|p| p.to_array().map(Some))
-            .unwrap_or([None; 6]);
-        let p = p.map(finite);
+        let (d, report, late) = judge(path, op, judgement, self.fleet, now, tx, book)?;
+        let (json, report_json) = encode(path, op, &d, report.as_ref())?;
+        let p = stored_params(&d);
         let started_ms = op.started_at.map(|t| t.as_millisecond());
         let at_ms = started_ms.unwrap_or(now);
         tx.prepare_cached(
@@ -337,4 +279,120 @@ impl Op<'_, '_> {
             late,
         }))))
     }
+}
+
+/// What is stored of an operation found under the same ids:
+/// `(seq, received_ms, fingerprint, diagnosis, door_report, alarm_id, late)`.
+pub(crate) type StoredCopy = (i64, i64, i64, String, Option<String>, Option<i64>, bool);
+
+fn corrupt_of(path: &Path, op: &Operation) -> impl Fn(String) -> BatchError {
+    let path = path.to_path_buf();
+    let what = format!("{}/{}", op.door_id, op.operation_id);
+    move |message| BatchError::Corrupt {
+        path: path.clone(),
+        what: what.clone(),
+        message,
+    }
+}
+
+/// The answer to an operation found stored: the stored copy for a retry (same
+/// fingerprint `fp`), a conflict otherwise.
+pub(crate) fn stored_copy(
+    path: &Path,
+    op: &Operation,
+    fp: i64,
+    (seq, received_ms, stored_fp, diag, report, alarm_id, late): StoredCopy,
+) -> Result<Result<Reply, StoreError>, BatchError> {
+    let corrupt = corrupt_of(path, op);
+    if stored_fp != fp {
+        return Ok(Err(StoreError::Conflict {
+            door_id: op.door_id.clone(),
+            operation_id: op.operation_id.clone(),
+            received_at: format_rfc3339_ms(received_ms),
+        }));
+    }
+    let diagnosis =
+        serde_json::from_str(&diag).map_err(|err| corrupt(format!("diagnosis: {err}")))?;
+    let door = report
+        .map(|r| serde_json::from_str(&r))
+        .transpose()
+        .map_err(|err| corrupt(format!("door report: {err}")))?;
+    Ok(Ok(Reply::Operation(Box::new(Written {
+        seq,
+        received_ms,
+        duplicate: true,
+        diagnosis,
+        door,
+        alarm_id,
+        late,
+    }))))
+}
+
+/// The operation's diagnosis, its door's report and whether it came late: as given, or
+/// judged with the door's state (advancing it in `book`).
+pub(crate) fn judge(
+    path: &Path,
+    op: &Operation,
+    judgement: Option<Judgement>,
+    fleet: Option<&Fleet<'_>>,
+    now: i64,
+    tx: &dyn BookDb,
+    book: &mut DoorBook,
+) -> Result<(Diagnosis, Option<DoorReport>, bool), BatchError> {
+    let corrupt = corrupt_of(path, op);
+    match judgement {
+        Some(Judgement::Done(d)) => Ok((d, None, false)),
+        Some(Judgement::Estimated(est)) => {
+            let fleet = fleet.ok_or_else(|| {
+                corrupt("estimated, but the store has no per-door model".into())
+            })?;
+            let mut obs = observation(op);
+            if obs.t.is_none() {
+                obs.t = Some(now as f64 / 1000.0);
+            }
+            let j = book.judge(tx, fleet, op, est, obs)?;
+            Ok((j.diagnosis, Some(j.report), j.late))
+        }
+        None => Err(corrupt("judged twice".into())),
+    }
+}
+
+/// The diagnosis and the door report as the JSON stored.
+pub(crate) fn encode(
+    path: &Path,
+    op: &Operation,
+    d: &Diagnosis,
+    report: Option<&DoorReport>,
+) -> Result<(String, Option<String>), BatchError> {
+    let corrupt = corrupt_of(path, op);
+    let json = serde_json::to_string(d)
+        .map_err(|err| corrupt(format!("diagnosis does not serialise: {err}")))?;
+    let report_json = report
+        .map(serde_json::to_string)
+        .transpose()
+        .map_err(|err| corrupt(format!("door report does not serialise: {err}")))?;
+    Ok((json, report_json))
+}
+
+/// The six parameters of a diagnosis as stored (`NULL` when absent or not finite).
+pub(crate) fn stored_params(d: &Diagnosis) -> [Option<f64>; 6] {
+    d.params
+        .map(|p| p.to_array().map(Some))
+        .unwrap_or([None; 6])
+        .map(finite)
+}
+
+/// The fleet of the book's per-door model, if it has one.
+pub(crate) fn fleet_of<'a>(
+    path: &Path,
+    per_door: Option<&'a super::book::PerDoor>,
+) -> Result<Option<Fleet<'a>>, BatchError> {
+    per_door
+        .map(|p| p.fleet())
+        .transpose()
+        .map_err(|err| BatchError::Corrupt {
+            path: path.to_path_buf(),
+            what: "the model".into(),
+            message: err.to_string(),
+        })
 }

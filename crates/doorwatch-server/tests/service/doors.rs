@@ -67,7 +67,7 @@ pub fn model() -> Arc<DoorModel> {
 
 /// Three doors of 48 operations each, 6 h apart; `T02-D1` grows a roller fault from
 /// its 24th operation on. Returned in arrival order: round robin over the doors.
-fn history() -> Vec<Operation> {
+pub fn history() -> Vec<Operation> {
     let mut cfg = SimConfig::default();
     cfg.variation.door_sigma = 0.1;
     let sim = Simulator::new(cfg).expect("sim");
@@ -99,14 +99,14 @@ fn history() -> Vec<Operation> {
     out
 }
 
-fn config() -> HistoryConfig {
+pub fn config() -> HistoryConfig {
     HistoryConfig {
         commissioning_ops: 12,
         ..HistoryConfig::default()
     }
 }
 
-fn engine() -> Engine {
+pub fn engine() -> Engine {
     Engine::PerDoor {
         judge: PerDoor {
             model: model(),

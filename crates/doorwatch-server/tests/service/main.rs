@@ -15,4 +15,6 @@ mod learn;
 mod mqtt;
 mod mqtt_secure;
 mod openapi;
+mod pg_cluster;
+mod store_suite;
 mod transport;
