@@ -3,9 +3,9 @@
 //! is ordered with the operations), and the queries list them. The rules are
 //! [`doorwatch::door::alarm`]'s.
 
-use super::reads::SqliteReads;
 use super::book::DoorBook;
 use super::error::{BatchError, StoreError};
+use super::reads::SqliteReads;
 use super::views::{AlarmQuery, AlarmRecord, AlarmSeverity, Change};
 use super::write::{finite, step_err};
 use super::writer::Reply;

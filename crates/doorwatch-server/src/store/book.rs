@@ -44,8 +44,7 @@ pub(crate) trait BookDb {
         door_id: &str,
     ) -> Result<Option<(i64, String, Option<String>)>, BatchError>;
     /// The door's newest alarm that is not closed.
-    fn read_active_alarm(&self, path: &Path, door_id: &str)
-    -> Result<Option<i64>, BatchError>;
+    fn read_active_alarm(&self, path: &Path, door_id: &str) -> Result<Option<i64>, BatchError>;
     /// Inserts or replaces the door's state row.
     fn write_state(
         &self,
@@ -76,11 +75,7 @@ impl BookDb for Transaction<'_> {
         .map_err(sqlite_err(path, "read door state"))
     }
 
-    fn read_active_alarm(
-        &self,
-        path: &Path,
-        door_id: &str,
-    ) -> Result<Option<i64>, BatchError> {
+    fn read_active_alarm(&self, path: &Path, door_id: &str) -> Result<Option<i64>, BatchError> {
         self.query_row(
             "SELECT max(alarm_id) FROM alarms WHERE door_id = ?1 AND state != 'closed'",
             [door_id],
@@ -105,7 +100,13 @@ impl BookDb for Transaction<'_> {
                 updated_seq = excluded.updated_seq",
         )
         .map_err(sqlite_err(path, "prepare"))?
-        .execute(params![door_id, i64::from(STATE_VERSION), state, report, seq])
+        .execute(params![
+            door_id,
+            i64::from(STATE_VERSION),
+            state,
+            report,
+            seq
+        ])
         .map_err(sqlite_err(path, "write door state"))?;
         Ok(())
     }
@@ -271,7 +272,13 @@ impl DoorBook {
                 ),
                 None => None,
             };
-            tx.write_state(&self.path, &door, &s.state.to_json(), report.as_deref(), seq)?;
+            tx.write_state(
+                &self.path,
+                &door,
+                &s.state.to_json(),
+                report.as_deref(),
+                seq,
+            )?;
         }
         Ok(())
     }

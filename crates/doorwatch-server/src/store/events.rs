@@ -1,9 +1,9 @@
 //! Maintenance events in SQLite: stored by the writer (ordered with the operations),
 //! re-commissioning the door after `maintenance` or `replacement`, and listed per door.
 
-use super::reads::SqliteReads;
 use super::book::DoorBook;
 use super::error::{BatchError, StoreError};
+use super::reads::SqliteReads;
 use super::views::{EventRecord, NewEvent, StoredState};
 use super::write::step_err;
 use super::writer::Reply;

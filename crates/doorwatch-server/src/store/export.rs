@@ -4,9 +4,9 @@
 //! an operation stored without them (the service runs without `--keep-samples`) is
 //! counted in [`Labelled::without_samples`] and left out, never silently.
 
-use super::reads::SqliteReads;
 use super::codec::decode_strokes;
 use super::error::{StoreError, sql};
+use super::reads::SqliteReads;
 use doorwatch::door::alarm::Finding;
 use doorwatch::{Operation, Strokes};
 use rusqlite::{Connection, OpenFlags, params};

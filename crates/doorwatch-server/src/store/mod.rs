@@ -54,8 +54,8 @@ pub use book::PerDoor;
 pub use codec::{decode_strokes, encode_strokes};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
-pub use rejected::{NewRejected, RejectedRecord};
 pub use reads::Reads;
+pub use rejected::{NewRejected, RejectedRecord};
 pub use schema::{MIGRATIONS, migrate};
 pub use tokens::{TokenRecord, Tokens};
 pub use views::{
@@ -80,7 +80,7 @@ pub enum DbTarget {
     /// A SQLite file.
     Sqlite(PathBuf),
     /// A PostgreSQL database (`postgres://…`).
-    Postgres(pg::PgTarget),
+    Postgres(Box<pg::PgTarget>),
 }
 
 impl DbTarget {
@@ -88,9 +88,9 @@ impl DbTarget {
     /// `password_file`, else `PGPASSWORD`), or else a SQLite file's path.
     pub fn parse(db: &Path, password_file: Option<&Path>) -> Result<DbTarget, StoreError> {
         match db.to_str() {
-            Some(url) if pg::is_postgres_url(url) => {
-                Ok(DbTarget::Postgres(pg::PgTarget::parse(url, password_file)?))
-            }
+            Some(url) if pg::is_postgres_url(url) => Ok(DbTarget::Postgres(Box::new(
+                pg::PgTarget::parse(url, password_file)?,
+            ))),
             _ => {
                 if password_file.is_some() {
                     return Err(StoreError::DbUrl {

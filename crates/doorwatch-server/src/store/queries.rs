@@ -2,9 +2,9 @@
 //! writer) and the queries of the API and the dashboard, each answering with
 //! [`super::views`] types.
 
-use super::reads::SqliteReads;
 use super::codec::decode_strokes;
 use super::error::{StoreError, sql};
+use super::reads::SqliteReads;
 use super::schema::BUSY_TIMEOUT;
 use super::views::{
     Counts, DoorSummary, LatestOperation, OperationDetail, OperationSummary, OpsQuery, SixParams,

@@ -10,8 +10,8 @@ use super::export::{Labelled, LabelledQuery};
 use super::rejected::RejectedRecord;
 use super::tokens::TokenRecord;
 use super::views::{
-    AlarmQuery, AlarmRecord, DoorSummary, EventRecord, OperationDetail, OperationSummary,
-    OpsQuery, StoredState, Totals,
+    AlarmQuery, AlarmRecord, DoorSummary, EventRecord, OperationDetail, OperationSummary, OpsQuery,
+    StoredState, Totals,
 };
 use std::path::PathBuf;
 

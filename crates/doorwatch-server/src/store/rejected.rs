@@ -3,8 +3,8 @@
 //! (`GET /api/v1/rejected`). Written by the writer thread like everything else, so a
 //! dead letter is acknowledged only after its commit.
 
-use super::reads::SqliteReads;
 use super::error::{BatchError, StoreError};
+use super::reads::SqliteReads;
 use super::views::Origin;
 use super::write::step_err;
 use super::writer::Reply;
@@ -185,6 +185,7 @@ impl SqliteReads {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::Store;
     use crate::store::testutil::temp;
 
     #[test]

@@ -1,8 +1,8 @@
 //! API tokens in the history file: create (the secret is returned once, only its hash
 //! stored), list, revoke, and the lookup the service makes for every request.
 
-use super::reads::SqliteReads;
 use super::error::{StoreError, sql};
+use super::reads::SqliteReads;
 use crate::auth::{AuthError, DoorPattern, Principal, Scope, Scopes, Secret, check_name};
 use crate::time::{format_rfc3339_ms, now_ms};
 use rusqlite::{Connection, OptionalExtension, params};
@@ -90,7 +90,7 @@ pub struct Tokens {
 
 enum TokensDb {
     Sqlite(Connection),
-    Postgres(std::sync::Mutex<super::pg::tokens::PgTokens>),
+    Postgres(Box<std::sync::Mutex<super::pg::tokens::PgTokens>>),
 }
 
 impl Tokens {
@@ -108,9 +108,9 @@ impl Tokens {
                 path: path.clone(),
             }),
             super::DbTarget::Postgres(t) => Ok(Tokens {
-                db: TokensDb::Postgres(std::sync::Mutex::new(super::pg::tokens::PgTokens::open(
-                    t,
-                )?)),
+                db: TokensDb::Postgres(Box::new(std::sync::Mutex::new(
+                    super::pg::tokens::PgTokens::open(t)?,
+                ))),
                 path: PathBuf::from(t.shown()),
             }),
         }
@@ -273,6 +273,7 @@ impl SqliteReads {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::Store;
     use crate::store::testutil::temp;
 
     #[test]

@@ -343,9 +343,8 @@ pub(crate) fn judge(
     match judgement {
         Some(Judgement::Done(d)) => Ok((d, None, false)),
         Some(Judgement::Estimated(est)) => {
-            let fleet = fleet.ok_or_else(|| {
-                corrupt("estimated, but the store has no per-door model".into())
-            })?;
+            let fleet = fleet
+                .ok_or_else(|| corrupt("estimated, but the store has no per-door model".into()))?;
             let mut obs = observation(op);
             if obs.t.is_none() {
                 obs.t = Some(now as f64 / 1000.0);

@@ -14,8 +14,7 @@ use doorwatch_server::auth::{Scope, Scopes};
 use doorwatch_server::fake::FakeDiagnoser;
 use doorwatch_server::store::prune::Prune;
 use doorwatch_server::store::{
-    AlarmQuery, Judgement, NewEvent, NewRejected, Origin, PerDoor, Reply, Store, StoreError,
-    Tokens,
+    AlarmQuery, Judgement, NewEvent, NewRejected, Origin, PerDoor, Reply, Store, StoreError, Tokens,
 };
 use serde_json::Value;
 use std::path::PathBuf;
@@ -136,7 +135,11 @@ fn per_door() -> PerDoor {
 }
 
 fn estimated(op: &Operation) -> Judgement {
-    Judgement::Estimated(Estimated::of(&crate::doors::model(), op, &mut Scratch::new()))
+    Judgement::Estimated(Estimated::of(
+        &crate::doors::model(),
+        op,
+        &mut Scratch::new(),
+    ))
 }
 
 /// What a history holds after `ops` and a maintainer's work, without the times of
@@ -171,8 +174,17 @@ fn digest(store: &Store, doors: &[&str]) -> Value {
         .expect("alarms")
         .into_iter()
         .map(|a| {
-            serde_json::json!([a.alarm_id, a.door_id, a.state, a.faults, a.class, a.opened_at,
-                a.last_fault_at, a.finding, a.closed.map(|c| c.by)])
+            serde_json::json!([
+                a.alarm_id,
+                a.door_id,
+                a.state,
+                a.faults,
+                a.class,
+                a.opened_at,
+                a.last_fault_at,
+                a.finding,
+                a.closed.map(|c| c.by)
+            ])
         })
         .collect();
     out.insert("alarms".into(), alarms.into());
@@ -236,11 +248,11 @@ fn door_state_alarms_and_events(b: Backend) -> Value {
     let store = Store::open(&db, true, 64, Some(per_door())).expect("open");
     write_history(&store);
     let d = digest(&store, &DOORS);
-    assert!(
-        d["alarms"].as_array().is_some_and(|a| !a.is_empty()),
-        "{d}"
+    assert!(d["alarms"].as_array().is_some_and(|a| !a.is_empty()), "{d}");
+    assert_eq!(
+        d["T01-D2"]["events"][0][2], true,
+        "maintenance re-commissions"
     );
-    assert_eq!(d["T01-D2"]["events"][0][2], true, "maintenance re-commissions");
     // Reopened, the history is the same (the book is read back from the database).
     drop(store);
     let store = Store::open(&db, true, 64, Some(per_door())).expect("reopen");
@@ -323,9 +335,7 @@ fn two_instances_on_one_database_advance_a_door_as_one() {
     // Both instances warm their books on the same door, then race on it.
     let retried: Vec<_> = ops
         .iter()
-        .flat_map(|o| {
-            [&a, &b].map(|s| s.submit(Arc::new(o.clone()), estimated(o), Origin::Mqtt))
-        })
+        .flat_map(|o| [&a, &b].map(|s| s.submit(Arc::new(o.clone()), estimated(o), Origin::Mqtt)))
         .collect();
     for r in retried {
         assert!(written(r).duplicate, "each retry is a duplicate");
@@ -390,10 +400,18 @@ fn retention_on_postgres_drops_day_partitions_and_keeps_open_alarms() {
             .expect("count");
         (r.get(0), r.get(1), r.get(2))
     });
-    assert_eq!((parts, kept, keys), (0, 2, 2), "partitions gone, open alarm's kept");
+    assert_eq!(
+        (parts, kept, keys),
+        (0, 2, 2),
+        "partitions gone, open alarm's kept"
+    );
     assert!(store.operation("T01-D1", "9").expect("read").is_some());
     assert!(store.operation("T01-D1", "0").expect("read").is_none());
-    assert_eq!(store.totals().expect("totals").operations, 10, "counts stay");
+    assert_eq!(
+        store.totals().expect("totals").operations,
+        10,
+        "counts stay"
+    );
     // A second step finds nothing more.
     match store.submit_prune(step).blocking_recv().expect("answer") {
         Ok(Reply::Pruned(p)) => assert_eq!(p.operations, 0),
@@ -413,7 +431,12 @@ fn the_service_runs_on_postgres_end_to_end() {
     assert_eq!(health.status, 200, "{}", health.text);
     assert_eq!(health.json["db"], db.to_string_lossy().as_ref());
     for k in 0..5 {
-        let o = operation("T03-D2", &format!("op-{k}"), 200, if k == 4 { 2.5 } else { 0.8 });
+        let o = operation(
+            "T03-D2",
+            &format!("op-{k}"),
+            200,
+            if k == 4 { 2.5 } else { 0.8 },
+        );
         let a = post(&format!("{}/api/v1/operations", s.url), &body(&o));
         assert_eq!(a.status, 201, "{}", a.text);
         let again = post(&format!("{}/api/v1/operations", s.url), &body(&o));
@@ -429,5 +452,75 @@ fn the_service_runs_on_postgres_end_to_end() {
     assert_eq!(doors.json[0]["counts"]["operations"], 5, "{}", doors.text);
     let alarms = get(&format!("{}/api/v1/alarms", s.url));
     assert_eq!(alarms.status, 200, "{}", alarms.text);
-    assert_eq!(alarms.json.as_array().map(Vec::len), Some(1), "{}", alarms.text);
+    assert_eq!(
+        alarms.json.as_array().map(Vec::len),
+        Some(1),
+        "{}",
+        alarms.text
+    );
+}
+
+/// `sslmode=verify-full` with the server's CA (`sslrootcert`) connects over TLS;
+/// `require` against the system's roots, which do not know that CA, is refused: the
+/// certificate is verified whenever TLS is used.
+#[test]
+fn postgres_over_tls_verifies_the_server_certificate() {
+    let dir = TempDir::new("pg-tls");
+    let p = crate::transport::pki(&dir, "pg");
+    let c = doorwatch_server::store::pg::cluster::TestCluster::start_with(
+        false,
+        Some((&p.cert, &p.key)),
+    )
+    .expect("a cluster with TLS");
+    c.create_db("tls").expect("database");
+    let base = format!("postgres://postgres@127.0.0.1:{}/tls", c.port);
+    let verified = PathBuf::from(format!(
+        "{base}?sslmode=verify-full&sslrootcert={}",
+        p.ca.display()
+    ));
+    let store = Store::open(&verified, false, 16, None).expect("TLS store");
+    let f = FakeDiagnoser::default();
+    let o = operation("T01-D1", "tls-1", 100, 0.8);
+    let d = f.diagnose(&o);
+    written(store.submit(Arc::new(o), Judgement::Done(d), Origin::Http));
+    assert_eq!(store.totals().expect("totals").operations, 1);
+    let plain = PathBuf::from(format!("{base}?sslmode=disable"));
+    let tls_sessions: i64 = {
+        let conn = format!("host=127.0.0.1 port={} user=postgres dbname=tls", c.port);
+        std::thread::scope(|s| {
+            s.spawn(move || {
+                let mut cl = postgres::Client::connect(&conn, postgres::NoTls).expect("plain");
+                cl.query_one(
+                    "SELECT count(*) FROM pg_stat_ssl s JOIN pg_stat_activity a USING (pid)
+                     WHERE s.ssl AND a.application_name = 'doorwatch'",
+                    &[],
+                )
+                .expect("count")
+                .get(0)
+            })
+            .join()
+            .expect("thread")
+        })
+    };
+    assert!(
+        tls_sessions >= 2,
+        "writer and reader over TLS: {tls_sessions}"
+    );
+    let refused = Store::open(
+        &PathBuf::from(format!("{base}?sslmode=require")),
+        false,
+        16,
+        None,
+    )
+    .err()
+    .expect("an unknown CA is refused");
+    assert!(
+        refused.to_string().to_lowercase().contains("certificate"),
+        "{refused}"
+    );
+    drop(store);
+    assert!(
+        Store::open(&plain, false, 16, None).is_ok(),
+        "plain TCP still allowed"
+    );
 }

@@ -129,11 +129,13 @@ fn read_alarm(
          FROM alarms WHERE alarm_id = $1"
     };
     match tx.query_opt("read alarm", text, &[&alarm_id])? {
-        Some(r) => alarm_row(&r).map(Some).map_err(|message| BatchError::Corrupt {
-            path: tx.path().to_path_buf(),
-            what: format!("alarm {alarm_id}"),
-            message,
-        }),
+        Some(r) => alarm_row(&r)
+            .map(Some)
+            .map_err(|message| BatchError::Corrupt {
+                path: tx.path().to_path_buf(),
+                what: format!("alarm {alarm_id}"),
+                message,
+            }),
         None => Ok(None),
     }
 }

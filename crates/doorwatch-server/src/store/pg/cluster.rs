@@ -16,7 +16,6 @@ pub struct TestCluster {
     /// Its loopback port.
     pub port: u16,
     dir: PathBuf,
-    as_postgres: bool,
 }
 
 /// The directory of `initdb` and `postgres`, if PostgreSQL is installed.
@@ -46,6 +45,12 @@ fn free_port() -> Result<u16, String> {
 impl TestCluster {
     /// Starts a cluster; `durable`: keep `fsync` on (benchmarks), else off (tests).
     pub fn start(durable: bool) -> Result<TestCluster, String> {
+        Self::start_with(durable, None)
+    }
+
+    /// [`TestCluster::start`], with TLS on when `tls` gives the server's certificate
+    /// and key (PEM files).
+    pub fn start_with(durable: bool, tls: Option<(&Path, &Path)>) -> Result<TestCluster, String> {
         let bin = bin_dir().ok_or(
             "PostgreSQL is not installed: no /usr/lib/postgresql/*/bin/postgres \
              (apt-get install postgresql; .ci/run installs it)",
@@ -63,18 +68,37 @@ impl TestCluster {
         }
         let data = dir.join("data");
         let mut initdb = user_command(as_postgres, &bin.join("initdb"));
-        initdb
-            .arg("-D")
-            .arg(&data)
-            .args(["-A", "trust", "-U", "postgres", "-E", "UTF8", "--no-sync"]);
+        initdb.arg("-D").arg(&data).args([
+            "-A",
+            "trust",
+            "-U",
+            "postgres",
+            "-E",
+            "UTF8",
+            "--no-sync",
+        ]);
         run(&mut initdb)?;
+        let ssl = match tls {
+            Some((cert, key)) => {
+                for (from, to) in [(cert, "server.crt"), (key, "server.key")] {
+                    let dest = data.join(to);
+                    std::fs::copy(from, &dest).map_err(|e| format!("{}: {e}", dest.display()))?;
+                    run(Command::new("chmod").arg("600").arg(&dest))?;
+                    if as_postgres {
+                        run(Command::new("chown").arg("postgres:postgres").arg(&dest))?;
+                    }
+                }
+                "-c ssl=on"
+            }
+            None => "",
+        };
         let port = free_port()?;
         let fsync = if durable { "on" } else { "off" };
         // The watcher: starts the server, and stops it (and removes the directory) when
         // this process is gone or the server has stopped.
         let script = format!(
             "{run} {pg} -D {data} -h 127.0.0.1 -p {port} -k {dir} -c fsync={fsync} \
-               -c max_connections=100 -c shared_buffers=64MB >{dir}/log 2>&1 &
+               -c max_connections=100 -c shared_buffers=64MB {ssl} >{dir}/log 2>&1 &
              p=$!
              while kill -0 {parent} 2>/dev/null && kill -0 $p 2>/dev/null; do sleep 0.2; done
              if [ -f {data}/postmaster.pid ]; then kill -INT $(head -1 {data}/postmaster.pid) 2>/dev/null; fi
@@ -94,11 +118,7 @@ impl TestCluster {
             .stderr(Stdio::null())
             .spawn()
             .map_err(|e| format!("starting postgres: {e}"))?;
-        let c = TestCluster {
-            port,
-            dir,
-            as_postgres,
-        };
+        let c = TestCluster { port, dir };
         let until = Instant::now() + Duration::from_secs(30);
         loop {
             if postgres::Client::connect(&c.conn_string("postgres"), postgres::NoTls).is_ok() {
@@ -161,7 +181,6 @@ impl Drop for TestCluster {
                 std::thread::sleep(Duration::from_millis(50));
             }
         }
-        let _ = self.as_postgres;
         let _ = std::fs::remove_dir_all(&self.dir);
     }
 }

@@ -1,9 +1,9 @@
 //! The PostgreSQL read side: [`Reads`] on a small pool of clients, answering with the
 //! same [`crate::store::views`] types as the SQLite queries (`super::super::queries`).
 
+use super::PgConn;
 use super::alarms::{ALARM_COLUMNS, alarm_row};
 use super::target::PgTarget;
-use super::PgConn;
 use crate::store::codec::decode_strokes;
 use crate::store::error::{StoreError, pg};
 use crate::store::export::{Labelled, LabelledQuery, Row as LabelledRow, take};
@@ -11,8 +11,8 @@ use crate::store::reads::Reads;
 use crate::store::rejected::RejectedRecord;
 use crate::store::tokens::{COLUMNS as TOKEN_COLUMNS, TokenRecord, token_record};
 use crate::store::views::{
-    AlarmQuery, AlarmRecord, Counts, DoorSummary, EventRecord, LatestOperation,
-    OperationDetail, OperationSummary, OpsQuery, SixParams, StoredLimits, StoredState, Totals,
+    AlarmQuery, AlarmRecord, Counts, DoorSummary, EventRecord, LatestOperation, OperationDetail,
+    OperationSummary, OpsQuery, SixParams, StoredLimits, StoredState, Totals,
 };
 use crate::time::format_rfc3339_ms;
 use doorwatch::dataset::EventKind;
@@ -43,7 +43,10 @@ impl PgReads {
         }
     }
 
-    fn read<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, StoreError>) -> Result<R, StoreError> {
+    fn read<R>(
+        &self,
+        f: impl FnOnce(&mut Client) -> Result<R, StoreError>,
+    ) -> Result<R, StoreError> {
         let idle = self.idle.lock().unwrap_or_else(|p| p.into_inner()).pop();
         let mut conn = match idle {
             Some(c) if !c.is_closed() => c,
@@ -117,7 +120,10 @@ fn summary_row(r: &postgres::Row) -> Result<OperationSummary, String> {
         },
         params,
         top_contributor: r.try_get(22).map_err(g)?,
-        started_at: r.try_get::<_, Option<i64>>(23).map_err(g)?.map(format_rfc3339_ms),
+        started_at: r
+            .try_get::<_, Option<i64>>(23)
+            .map_err(g)?
+            .map(format_rfc3339_ms),
         late: r.try_get(24).map_err(g)?,
         alarm_id: r.try_get(25).map_err(g)?,
         door: door
@@ -195,7 +201,11 @@ impl Reads for PgReads {
         })
     }
 
-    fn doors_page(&self, after: Option<&str>, limit: usize) -> Result<Vec<DoorSummary>, StoreError> {
+    fn doors_page(
+        &self,
+        after: Option<&str>,
+        limit: usize,
+    ) -> Result<Vec<DoorSummary>, StoreError> {
         let limit = i64::try_from(limit).unwrap_or(i64::MAX);
         let e = pg(&self.db);
         let rows = self.read(|c| {
@@ -242,7 +252,11 @@ impl Reads for PgReads {
         })
     }
 
-    fn door_operations(&self, door_id: &str, q: OpsQuery) -> Result<Vec<OperationSummary>, StoreError> {
+    fn door_operations(
+        &self,
+        door_id: &str,
+        q: OpsQuery,
+    ) -> Result<Vec<OperationSummary>, StoreError> {
         let order = if q.latest { "DESC" } else { "ASC" };
         let text = format!(
             "SELECT {SUMMARY_COLUMNS} FROM operations o
@@ -273,7 +287,11 @@ impl Reads for PgReads {
         Ok(out)
     }
 
-    fn operation(&self, door_id: &str, operation_id: &str) -> Result<Option<OperationDetail>, StoreError> {
+    fn operation(
+        &self,
+        door_id: &str,
+        operation_id: &str,
+    ) -> Result<Option<OperationDetail>, StoreError> {
         let text = format!(
             "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data
              FROM operation_keys k
@@ -295,9 +313,9 @@ impl Reads for PgReads {
         let close_n: Option<i64> = r.try_get(29).map_err(&e)?;
         let data: Option<Vec<u8>> = r.try_get(30).map_err(&e)?;
         let samples = match (open_n, close_n, data) {
-            (Some(o), Some(c), Some(d)) => Some(
-                decode_strokes(o.max(0) as usize, c.max(0) as usize, &d).map_err(&corrupt)?,
-            ),
+            (Some(o), Some(c), Some(d)) => {
+                Some(decode_strokes(o.max(0) as usize, c.max(0) as usize, &d).map_err(&corrupt)?)
+            }
             _ => None,
         };
         Ok(Some(OperationDetail {
@@ -413,7 +431,11 @@ impl Reads for PgReads {
         Ok(Some(StoredState { state, report }))
     }
 
-    fn rejected(&self, limit: usize, after: Option<i64>) -> Result<Vec<RejectedRecord>, StoreError> {
+    fn rejected(
+        &self,
+        limit: usize,
+        after: Option<i64>,
+    ) -> Result<Vec<RejectedRecord>, StoreError> {
         let e = pg(&self.db);
         let limit = i64::try_from(limit).unwrap_or(i64::MAX);
         let rows = self.read(|c| {
@@ -480,7 +502,9 @@ fn labelled_from(c: &mut Client, db: &str, q: &LabelledQuery) -> Result<Labelled
         )
         .map_err(&e)?;
     let faults = c
-        .prepare(&format!("{LABELLED_ROW} WHERE o.alarm_id = $1 ORDER BY o.seq"))
+        .prepare(&format!(
+            "{LABELLED_ROW} WHERE o.alarm_id = $1 ORDER BY o.seq"
+        ))
         .map_err(&e)?;
     let healthy = c
         .prepare(&format!(
@@ -509,7 +533,10 @@ fn labelled_from(c: &mut Client, db: &str, q: &LabelledQuery) -> Result<Labelled
         for r in c.query(&faults, &[&alarm_id]).map_err(&e)? {
             rows.push((labelled_row(db, &r)?, label.to_string()));
         }
-        for r in c.query(&healthy, &[&door_id, &opened_seq, &n]).map_err(&e)? {
+        for r in c
+            .query(&healthy, &[&door_id, &opened_seq, &n])
+            .map_err(&e)?
+        {
             rows.push((
                 labelled_row(db, &r)?,
                 doorwatch::diagnose::NORMAL.to_string(),

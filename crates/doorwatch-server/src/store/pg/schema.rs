@@ -75,14 +75,9 @@ pub fn day_of(suffix: &str) -> Option<i64> {
     if digits.len() != 8 || !digits.bytes().all(|b| b.is_ascii_digit()) {
         return None;
     }
-    let date: jiff::civil::Date = format!(
-        "{}-{}-{}",
-        &digits[..4],
-        &digits[4..6],
-        &digits[6..]
-    )
-    .parse()
-    .ok()?;
+    let date: jiff::civil::Date = format!("{}-{}-{}", &digits[..4], &digits[4..6], &digits[6..])
+        .parse()
+        .ok()?;
     let t = date.to_zoned(jiff::tz::TimeZone::UTC).ok()?.timestamp();
     Some(t.as_millisecond().div_euclid(DAY_MS))
 }

@@ -202,8 +202,8 @@ fn no_password_in_url() -> String {
 /// The first line of `path` (at most [`MAX_PASSWORD_BYTES`]).
 fn read_password(path: &Path) -> Result<String, String> {
     use std::io::Read;
-    let f = std::fs::File::open(path)
-        .map_err(|e| format!("password file {}: {e}", path.display()))?;
+    let f =
+        std::fs::File::open(path).map_err(|e| format!("password file {}: {e}", path.display()))?;
     let mut text = String::new();
     f.take(MAX_PASSWORD_BYTES + 1)
         .read_to_string(&mut text)
@@ -230,8 +230,8 @@ mod tests {
 
     #[test]
     fn urls_with_passwords_are_refused_without_showing_them() {
-        let e = PgTarget::parse("postgres://me:s3cret@127.0.0.1:5432/db", None)
-            .expect_err("refused");
+        let e =
+            PgTarget::parse("postgres://me:s3cret@127.0.0.1:5432/db", None).expect_err("refused");
         let text = e.to_string();
         assert!(!text.contains("s3cret"), "{text}");
         assert!(text.contains("PGPASSWORD"), "{text}");
@@ -240,8 +240,8 @@ mod tests {
         let e = PgTarget::parse("postgres://me@h/db?sslmode=allow", None).expect_err("mode");
         assert!(e.to_string().contains("verify-full"), "{e}");
         assert!(PgTarget::parse("postgres://h/db", None).is_err(), "no user");
-        let t = PgTarget::parse("postgresql://me@127.0.0.1:5/db?sslmode=require", None)
-            .expect("ok");
+        let t =
+            PgTarget::parse("postgresql://me@127.0.0.1:5/db?sslmode=require", None).expect("ok");
         assert_eq!(t.ssl(), SslChoice::Require);
         assert_eq!(t.shown(), "postgresql://me@127.0.0.1:5/db?sslmode=require");
         assert!(!format!("{t:?}").contains("password"));

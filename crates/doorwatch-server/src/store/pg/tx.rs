@@ -124,7 +124,10 @@ impl<'c, 'p> PgTx<'c, 'p> {
     /// Commits.
     pub(crate) fn commit(self) -> Result<(), BatchError> {
         let db = self.db;
-        self.tx.into_inner().commit().map_err(step_err(db, "commit"))
+        self.tx
+            .into_inner()
+            .commit()
+            .map_err(step_err(db, "commit"))
     }
 }
 
@@ -148,8 +151,14 @@ impl BookDb for PgTx<'_, '_> {
             "SELECT version, state, report FROM door_state WHERE door_id = $1",
             &[&door_id],
         )?;
-        row.map(|r| Ok((col(self.db, &r, 0)?, col(self.db, &r, 1)?, col(self.db, &r, 2)?)))
-            .transpose()
+        row.map(|r| {
+            Ok((
+                col(self.db, &r, 0)?,
+                col(self.db, &r, 1)?,
+                col(self.db, &r, 2)?,
+            ))
+        })
+        .transpose()
     }
 
     fn read_active_alarm(&self, _path: &Path, door_id: &str) -> Result<Option<i64>, BatchError> {

@@ -65,7 +65,7 @@ impl PgWriter {
     /// Makes the day partitions up to [`DAYS_AHEAD`] after `now`'s day, when missing.
     pub(crate) fn ensure_partitions(&mut self, now: i64) {
         let today = now.div_euclid(DAY_MS);
-        if self.ready_until >= today + 1 {
+        if self.ready_until > today {
             return;
         }
         ensure_days(&mut self.client, &self.db, today, today + DAYS_AHEAD);
@@ -73,7 +73,10 @@ impl PgWriter {
     }
 
     /// Writes `batch` in one transaction and commits it.
-    pub(crate) fn write_batch(&mut self, batch: &mut [WriteJob]) -> Result<BatchResult, BatchError> {
+    pub(crate) fn write_batch(
+        &mut self,
+        batch: &mut [WriteJob],
+    ) -> Result<BatchResult, BatchError> {
         let now = crate::time::now_ms();
         self.ensure_partitions(now);
         let r = self.write_all(batch, now);
