@@ -16,7 +16,7 @@ pub enum StoreError {
         source: rusqlite::Error,
     },
     /// A PostgreSQL error.
-    #[error("database {db}: {source}")]
+    #[error("database {db}: {}", chain(source))]
     Postgres {
         /// The database's URL (never with a password).
         db: String,
@@ -138,7 +138,7 @@ pub enum BatchError {
         source: rusqlite::Error,
     },
     /// PostgreSQL refused a step of the transaction.
-    #[error("database {db}: {step}: {source}")]
+    #[error("database {db}: {step}: {}", chain(source))]
     Postgres {
         /// The database's URL (never with a password).
         db: String,
@@ -174,4 +174,17 @@ pub(crate) fn pg(db: &str) -> impl Fn(postgres::Error) -> StoreError + '_ {
         db: db.to_string(),
         source,
     }
+}
+
+/// A PostgreSQL error with its causes (its own text is only the kind: `db error`,
+/// `error performing TLS handshake`).
+pub(crate) fn chain(e: &postgres::Error) -> String {
+    let mut out = e.to_string();
+    let mut cause = std::error::Error::source(e);
+    while let Some(c) = cause {
+        out.push_str(": ");
+        out.push_str(&c.to_string());
+        cause = c.source();
+    }
+    out
 }

@@ -56,10 +56,27 @@ pub fn is_postgres_url(db: &str) -> bool {
     db.starts_with("postgres://") || db.starts_with("postgresql://")
 }
 
-/// `url` with the password of its user part (if any) replaced by `***`.
+/// `url` with a password (of its user part, or a `password=` parameter) replaced by
+/// `***`.
 fn redacted(url: &str) -> String {
+    let url = match url.split_once('?') {
+        Some((base, query)) if query.split('&').any(|p| p.starts_with("password=")) => {
+            let kept: Vec<&str> = query
+                .split('&')
+                .map(|p| {
+                    if p.starts_with("password=") {
+                        "password=***"
+                    } else {
+                        p
+                    }
+                })
+                .collect();
+            format!("{base}?{}", kept.join("&"))
+        }
+        _ => url.to_string(),
+    };
     let Some((scheme, rest)) = url.split_once("://") else {
-        return url.to_string();
+        return url;
     };
     let end = rest.find(['/', '?']).unwrap_or(rest.len());
     let (authority, tail) = rest.split_at(end);
@@ -68,7 +85,7 @@ fn redacted(url: &str) -> String {
             let name = user.split(':').next().unwrap_or("");
             format!("{scheme}://{name}:***@{host}{tail}")
         }
-        _ => url.to_string(),
+        _ => url.clone(),
     }
 }
 
