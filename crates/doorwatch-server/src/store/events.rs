@@ -9,7 +9,6 @@ use super::write::step_err;
 use super::writer::Reply;
 use crate::time::format_rfc3339_ms;
 use doorwatch::dataset::EventKind;
-use doorwatch::door::{DoorReport, DoorState};
 use rusqlite::{OptionalExtension, Transaction, params};
 use std::path::Path;
 
@@ -42,16 +41,12 @@ pub(crate) fn write_event(
     ])
     .map_err(e("insert event"))?;
     let event_id = tx.last_insert_rowid();
-    Ok(Ok(Reply::Event(EventRecord {
+    Ok(Ok(Reply::Event(EventRecord::stored(
+        ev,
         event_id,
-        door_id: ev.door_id.clone(),
-        kind: ev.kind,
-        at: format_rfc3339_ms(ev.at_ms),
-        note: ev.note.clone(),
-        by: ev.by.clone(),
-        received_at: format_rfc3339_ms(now),
+        now,
         recommissioned,
-    })))
+    ))))
 }
 
 fn kind_of(s: &str) -> rusqlite::Result<EventKind> {
@@ -103,16 +98,12 @@ impl SqliteReads {
         let Some((state, report)) = row else {
             return Ok(None);
         };
-        let corrupt = |message: String| StoreError::Corrupt {
-            path: self.path.clone(),
-            what: format!("door state {door_id}"),
-            message,
-        };
-        let state = DoorState::from_json(&state).map_err(|e| corrupt(e.to_string()))?;
-        let report = report
-            .map(|r| serde_json::from_str::<DoorReport>(&r))
-            .transpose()
-            .map_err(|e| corrupt(e.to_string()))?;
-        Ok(Some(StoredState { state, report }))
+        StoredState::from_stored(&state, report.as_deref())
+            .map(Some)
+            .map_err(|message| StoreError::Corrupt {
+                path: self.path.clone(),
+                what: format!("door state {door_id}"),
+                message,
+            })
     }
 }

@@ -354,3 +354,36 @@ pub struct StoredState {
     /// The latest report, if an operation was applied.
     pub report: Option<DoorReport>,
 }
+
+impl StoredState {
+    /// A state and its report from their stored JSON (either backend).
+    pub(crate) fn from_stored(state: &str, report: Option<&str>) -> Result<StoredState, String> {
+        let state = DoorState::from_json(state).map_err(|e| e.to_string())?;
+        let report = report
+            .map(serde_json::from_str::<DoorReport>)
+            .transpose()
+            .map_err(|e| e.to_string())?;
+        Ok(StoredState { state, report })
+    }
+}
+
+impl EventRecord {
+    /// The record of `ev` stored as `event_id` at `received_ms` (either backend).
+    pub(crate) fn stored(
+        ev: &NewEvent,
+        event_id: i64,
+        received_ms: i64,
+        recommissioned: bool,
+    ) -> EventRecord {
+        EventRecord {
+            event_id,
+            door_id: ev.door_id.clone(),
+            kind: ev.kind,
+            at: crate::time::format_rfc3339_ms(ev.at_ms),
+            note: ev.note.clone(),
+            by: ev.by.clone(),
+            received_at: crate::time::format_rfc3339_ms(received_ms),
+            recommissioned,
+        }
+    }
+}

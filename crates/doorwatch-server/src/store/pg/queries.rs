@@ -17,8 +17,8 @@ use crate::store::views::{
 use crate::time::format_rfc3339_ms;
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::{Diagnosis, Verdict};
+use doorwatch::door::DoorReport;
 use doorwatch::door::alarm::{AlarmState, Finding};
-use doorwatch::door::{DoorReport, DoorState};
 use postgres::Client;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -420,15 +420,11 @@ impl Reads for PgReads {
         let Some(r) = row else {
             return Ok(None);
         };
-        let state: String = r.try_get(0).map_err(&e)?;
-        let report: Option<String> = r.try_get(1).map_err(&e)?;
-        let corrupt = self.corrupt(format!("door state {door_id}"));
-        let state = DoorState::from_json(&state).map_err(|err| corrupt(err.to_string()))?;
-        let report = report
-            .map(|t| serde_json::from_str::<DoorReport>(&t))
-            .transpose()
-            .map_err(|err| corrupt(err.to_string()))?;
-        Ok(Some(StoredState { state, report }))
+        let state: &str = r.try_get(0).map_err(&e)?;
+        let report: Option<&str> = r.try_get(1).map_err(&e)?;
+        StoredState::from_stored(state, report)
+            .map(Some)
+            .map_err(self.corrupt(format!("door state {door_id}")))
     }
 
     fn rejected(

@@ -27,7 +27,6 @@ use crate::store::write::{
     BatchResult, encode, finite, fleet_of, judge, stored_copy, stored_params,
 };
 use crate::store::writer::{Judgement, Reply, Work, WriteJob};
-use crate::time::format_rfc3339_ms;
 use doorwatch::Operation;
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::Verdict;
@@ -368,16 +367,12 @@ fn write_event(
         Some(r) => col(tx.db, r, 0)?,
         None => return Err(super::tx::no_row(tx.db, "insert event")),
     };
-    Ok(Ok(Reply::Event(EventRecord {
+    Ok(Ok(Reply::Event(EventRecord::stored(
+        ev,
         event_id,
-        door_id: ev.door_id.clone(),
-        kind: ev.kind,
-        at: format_rfc3339_ms(ev.at_ms),
-        note: ev.note.clone(),
-        by: ev.by.clone(),
-        received_at: format_rfc3339_ms(now),
+        now,
         recommissioned,
-    })))
+    ))))
 }
 
 /// Stores a dead letter and deletes those beyond the newest [`MAX_REJECTED_ROWS`].
