@@ -3,8 +3,8 @@
 //! (`GET /api/v1/rejected`). Written by the writer thread like everything else, so a
 //! dead letter is acknowledged only after its commit.
 
-use super::Store;
 use super::error::{BatchError, StoreError};
+use super::reads::SqliteReads;
 use super::views::Origin;
 use super::write::step_err;
 use super::writer::Reply;
@@ -141,7 +141,7 @@ pub(crate) fn write_rejected(
     Ok(Ok(Reply::Rejected(id)))
 }
 
-impl Store {
+impl SqliteReads {
     /// Dead letters, newest first: at most `limit`, and with `after`, only those listed
     /// after that one (older: `rejected_id < after`), for paging.
     pub fn rejected(
@@ -185,6 +185,7 @@ impl Store {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::store::Store;
     use crate::store::testutil::temp;
 
     #[test]
