@@ -119,6 +119,20 @@ pub(crate) fn count_fault(
     Ok(id)
 }
 
+/// The state `action` moves `alarm` to, or the refusal (409) when its state does not
+/// allow it (either backend).
+pub(crate) fn transition(
+    alarm: &AlarmRecord,
+    action: &AlarmAction,
+) -> Result<AlarmState, StoreError> {
+    action
+        .apply(alarm.state)
+        .map_err(|t| StoreError::Transition {
+            alarm_id: alarm.alarm_id,
+            message: t.to_string(),
+        })
+}
+
 /// A maintainer's action on an alarm: 404 when there is no such alarm, 409 when its
 /// state does not allow the action.
 #[allow(clippy::too_many_arguments)]
@@ -145,14 +159,9 @@ pub(crate) fn act(
             what: format!("alarm {alarm_id}"),
         }));
     };
-    let to = match action.apply(alarm.state) {
+    let to = match transition(&alarm, action) {
         Ok(s) => s,
-        Err(t) => {
-            return Ok(Err(StoreError::Transition {
-                alarm_id,
-                message: t.to_string(),
-            }));
-        }
+        Err(refused) => return Ok(Err(refused)),
     };
     match action {
         AlarmAction::Acknowledge => tx

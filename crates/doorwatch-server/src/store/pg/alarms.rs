@@ -2,6 +2,7 @@
 //! on its door's alarm; a maintainer's action moves it) and the row they are read from.
 
 use super::tx::{PgTx, col, no_row};
+use crate::store::alarms::transition;
 use crate::store::book::DoorBook;
 use crate::store::error::{BatchError, StoreError};
 use crate::store::views::{AlarmRecord, AlarmSeverity, Change};
@@ -166,14 +167,9 @@ pub(crate) fn act(
             what: format!("alarm {alarm_id}"),
         }));
     };
-    let to = match action.apply(alarm.state) {
+    let to = match transition(&alarm, action) {
         Ok(s) => s,
-        Err(t) => {
-            return Ok(Err(StoreError::Transition {
-                alarm_id,
-                message: t.to_string(),
-            }));
-        }
+        Err(refused) => return Ok(Err(refused)),
     };
     match action {
         AlarmAction::Acknowledge => tx.execute(
