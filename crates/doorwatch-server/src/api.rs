@@ -279,6 +279,8 @@ pub async fn health(
             "rejected_http": c.rejected_http.load(Ordering::Relaxed),
             "rejected_mqtt": c.rejected_mqtt.load(Ordering::Relaxed),
             "mqtt_acked": c.mqtt_acked.load(Ordering::Relaxed),
+            "rejected_nats": c.rejected_nats.load(Ordering::Relaxed),
+            "nats_acked": c.nats_acked.load(Ordering::Relaxed),
             "store_errors": c.store_errors.load(Ordering::Relaxed),
             "commits": s.store.commits(),
         },
@@ -288,6 +290,7 @@ pub async fn health(
             "subscription": m.subscription(),
             "connected": s.mqtt_connected.load(Ordering::Relaxed),
         })),
+        "nats": s.config.nats.as_ref().map(|n| s.nats_status.json(n)),
     })))
 }
 

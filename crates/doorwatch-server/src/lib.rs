@@ -1,7 +1,7 @@
 //! The doorwatch door-health service: SQLite history, HTTP API, live dashboard, MQTT
-//! ingestion, and the `replay` client.
+//! and NATS JetStream ingestion, and the `replay` client.
 //!
-//! Every operation that arrives (HTTP `POST /api/v1/operations` or an MQTT message) is
+//! Every operation that arrives (HTTP `POST /api/v1/operations`, an MQTT or a NATS message) is
 //! parsed strictly ([`payload`]), diagnosed by an `Arc<dyn Diagnoser>` (the trained
 //! model), written to SQLite by a single group-commit writer ([`store`]) and only then
 //! acknowledged. See `docs/service.md` for the guarantees, the API and the schema.
@@ -12,6 +12,7 @@ pub mod api;
 pub mod auth;
 pub mod cbor;
 pub mod dashboard;
+pub mod dead_letter;
 pub mod door_state_page;
 pub mod fake;
 pub mod hardening;
@@ -20,6 +21,7 @@ pub mod logsafe;
 pub mod maintain;
 pub mod mqtt;
 pub mod mqtt_connect;
+pub mod nats;
 pub mod payload;
 pub mod pem;
 pub mod server;

@@ -22,8 +22,8 @@
 //!   it is full the client stops reading from the broker until a task finishes.
 
 use crate::logsafe::log_safe;
-use crate::service::{IngestError, MqttConfig, ServerError, Service};
-use crate::store::{NewRejected, Origin, Reply, StoreError};
+use crate::service::{MqttConfig, ServerError, Service};
+use crate::store::Origin;
 use rumqttc::v5::mqttbytes::QoS;
 use rumqttc::v5::mqttbytes::v5::{Packet, Publish, SubscribeReasonCode};
 use rumqttc::v5::{AsyncClient, Event};
@@ -198,89 +198,25 @@ async fn handle(service: Arc<Service>, client: AsyncClient, cfg: &MqttConfig, p:
         }
         // Not the store's fault: the message would fail again. A dead letter, then
         // acknowledged: never redelivered forever.
-        Err(
-            e @ (IngestError::Payload(_)
-            | IngestError::Internal(_)
-            | IngestError::DoorMismatch { .. }
-            | IngestError::Store(StoreError::Conflict { .. })),
-        ) => {
+        Err(e) if crate::dead_letter::is_dead_letter(&e) => {
             service
                 .counters
                 .rejected_mqtt
                 .fetch_add(1, Ordering::Relaxed);
-            let message = e.to_string();
-            if matches!(e, IngestError::Internal(_)) {
-                tracing::error!(topic, code = e.code(), error = %log_safe(&message), "MQTT operation failed diagnosis (dead letter)");
-            } else {
-                tracing::warn!(topic, code = e.code(), error = %log_safe(&message), "MQTT message refused (dead letter)");
-            }
-            let door_id = match &e {
-                IngestError::DoorMismatch { door_id, .. } => Some(door_id.clone()),
-                _ => payload_door(&p.payload, encoding).await,
+            let at = crate::dead_letter::Arrival {
+                broker: "MQTT",
+                origin: Origin::Mqtt,
+                topic: &raw_topic,
+                topic_door: &topic_door,
             };
-            let letter = NewRejected::new(
-                Origin::Mqtt,
-                Some(&raw_topic),
-                Some(&topic_door),
-                door_id.as_deref(),
-                e.code(),
-                &message,
-                &p.payload,
-            );
-            match service.store.submit_rejected(letter).await {
-                Ok(Ok(Reply::Rejected(id))) => {
-                    tracing::debug!(topic, rejected_id = id, "dead letter stored");
-                    ack(&service, &client, &p).await;
-                }
-                Ok(Ok(other)) => {
-                    tracing::error!(
-                        topic,
-                        "the writer answered a dead letter with {other:?}; not acknowledged"
-                    );
-                }
-                Ok(Err(se)) => {
-                    service
-                        .counters
-                        .store_errors
-                        .fetch_add(1, Ordering::Relaxed);
-                    tracing::error!(topic, error = %log_safe(&se.to_string()), "dead letter not stored; not acknowledged (the broker will redeliver it)");
-                }
-                Err(_) => {
-                    tracing::error!(
-                        topic,
-                        "the database writer has stopped; dead letter not stored, not acknowledged"
-                    );
-                }
+            if crate::dead_letter::store(&service, &at, &e, &p.payload, encoding).await {
+                ack(&service, &client, &p).await;
             }
         }
         Err(e) => {
             tracing::error!(topic, error = %log_safe(&e.to_string()), "MQTT operation not stored; not acknowledged (the broker will redeliver it)");
         }
     }
-}
-
-/// The payload's `door_id` if it is JSON with a string `door_id` (for the dead letter;
-/// none for a refused CBOR payload).
-async fn payload_door(
-    payload: &axum::body::Bytes,
-    encoding: crate::payload::Encoding,
-) -> Option<String> {
-    #[derive(serde::Deserialize)]
-    struct Head {
-        door_id: Option<String>,
-    }
-    if encoding == crate::payload::Encoding::Cbor {
-        return None;
-    }
-    let bytes = payload.clone();
-    tokio::task::spawn_blocking(move || {
-        serde_json::from_slice::<Head>(&bytes)
-            .ok()
-            .and_then(|h| h.door_id)
-    })
-    .await
-    .ok()
-    .flatten()
 }
 
 async fn ack(service: &Service, client: &AsyncClient, p: &Publish) {

@@ -1,6 +1,6 @@
 //! The `replay` client: sends operations to a running service over HTTP (each answered
-//! after its commit) or publishes them to an MQTT broker, and measures throughput and
-//! latency. Backfill and load generator.
+//! after its commit) or publishes them to an MQTT broker or a NATS JetStream stream
+//! ([`crate::nats::publish`]), and measures throughput and latency. Backfill and load generator.
 //!
 //! Latency: with a rate limit it is measured from each operation's *scheduled* send
 //! time (so a server that falls behind shows up as latency, not as a slower schedule —
@@ -46,6 +46,9 @@ pub enum ReplayError {
         /// What went wrong.
         message: String,
     },
+    /// The NATS connection failed.
+    #[error(transparent)]
+    Nats(#[from] crate::nats::NatsError),
 }
 
 /// Where to send.
@@ -65,6 +68,10 @@ pub enum Target {
         #[serde(default)]
         auth: crate::mqtt_connect::MqttAuth,
     },
+    /// A NATS server with JetStream (its URL, login and TLS; the stream and partitions
+    /// are the server's business): subject `doorwatch.ops.{door}`, `Nats-Msg-Id`
+    /// `{door}/{operation}`.
+    Nats(crate::nats::NatsConfig),
 }
 
 /// Settings of a replay. Defaults: as fast as possible, 4 in flight, each operation
@@ -141,6 +148,7 @@ impl ReplayConfig {
                     message: e.to_string(),
                 })?;
             }
+            Target::Nats(n) => n.check()?,
         }
         Ok(())
     }
@@ -247,6 +255,8 @@ pub struct Replayer {
     /// Start of the rate schedule: the first send (not the opening of the dataset).
     start: Option<Instant>,
     sent: usize,
+    /// The NATS connection, made at the first batch.
+    nats: Option<crate::nats::publish::Publisher>,
 }
 
 impl Replayer {
@@ -291,6 +301,7 @@ impl Replayer {
             },
             start: None,
             sent: 0,
+            nats: None,
         })
     }
 
@@ -322,6 +333,25 @@ impl Replayer {
                     &self.tally,
                     progress,
                 );
+                Ok(())
+            }
+            Target::Nats(n) => {
+                let publisher = match self.nats.take() {
+                    Some(p) => p,
+                    None => crate::nats::publish::Publisher::connect(n)?,
+                };
+                let at =
+                    |k: usize| (self.cfg.rate > 0.0).then(|| scheduled(start, self.cfg.rate, k));
+                nats(
+                    &publisher,
+                    ops,
+                    copy,
+                    (k0, at),
+                    &self.cfg,
+                    &self.tally,
+                    progress,
+                );
+                self.nats = Some(publisher);
                 Ok(())
             }
             Target::Mqtt { url, topic, auth } => mqtt(
@@ -691,6 +721,64 @@ fn mqtt(
         let _ = client.disconnect();
         Ok(())
     })
+}
+
+/// Publishes `ops` to JetStream (`at(k)`: the scheduled send of the `k`-th operation).
+fn nats(
+    publisher: &crate::nats::publish::Publisher,
+    ops: &[Prepared],
+    copy: usize,
+    (k0, at): (usize, impl Fn(usize) -> Option<Instant>),
+    cfg: &ReplayConfig,
+    tally: &Tally,
+    progress: &(dyn Fn(u64) + Sync),
+) {
+    use crate::nats::publish::{Item, Outcome};
+    let items: Vec<Item> = ops
+        .iter()
+        .enumerate()
+        .map(|(k, op)| {
+            let id = op.id(copy);
+            let body = op.body(&id);
+            tally.bytes.fetch_add(body.len() as u64, Ordering::Relaxed);
+            Item {
+                door: op.door_id.clone(),
+                id,
+                body,
+                content_type: op.encoding().media_type(),
+                at: at(k0 + k),
+            }
+        })
+        .collect();
+    let mut done = 0u64;
+    let timeout = Duration::from_secs_f64(cfg.timeout_s);
+    publisher.publish(&items, cfg.concurrency, timeout, &mut |k, outcome| {
+        let it = &items[k];
+        match outcome {
+            Outcome::Stored {
+                duplicate,
+                latency_ms,
+            } => {
+                let c = if duplicate {
+                    &tally.duplicates
+                } else {
+                    &tally.accepted
+                };
+                c.fetch_add(1, Ordering::Relaxed);
+                tally.acked(&it.door, &it.id, latency_ms);
+            }
+            Outcome::Refused(m) => {
+                tally.rejected.fetch_add(1, Ordering::Relaxed);
+                tally.problem(format!("{}/{}: {m}", it.door, it.id));
+            }
+            Outcome::Failed(m) => {
+                tally.failed.fetch_add(1, Ordering::Relaxed);
+                tally.problem(format!("{}/{}: {m}", it.door, it.id));
+            }
+        }
+        done += 1;
+        progress(done);
+    });
 }
 
 #[cfg(test)]

@@ -148,7 +148,8 @@ pub struct Server {
 
 impl Server {
     /// Checks the settings, opens the database, binds the listen address, connects to
-    /// the MQTT broker (if configured; waits up to 10 s for the subscription), and
+    /// the MQTT broker and the NATS server (if configured; waits up to 15 s for the
+    /// subscription and the JetStream set-up), and
     /// serves in background threads. Returns once the service accepts requests.
     pub fn start(config: ServiceConfig, engine: impl Into<Engine>) -> Result<Server, ServerError> {
         let service = Arc::new(Service::new(config, engine.into())?);
@@ -188,18 +189,26 @@ impl Server {
                                 source,
                             }
                         })?;
-                    let mqtt = match svc.config.mqtt.clone() {
-                        Some(m) => Some(tokio::spawn(crate::mqtt::run(
+                    // Each ingestion reports once on `ready_tx`; none: report for them.
+                    let mqtt = svc.config.mqtt.clone().map(|m| {
+                        tokio::spawn(crate::mqtt::run(
                             svc.clone(),
                             m,
                             stop_rx.clone(),
                             ready_tx.clone(),
-                        ))),
-                        None => {
-                            let _ = ready_tx.send(Ok(()));
-                            None
-                        }
-                    };
+                        ))
+                    });
+                    let nats = svc.config.nats.clone().map(|n| {
+                        tokio::spawn(crate::nats::run(
+                            svc.clone(),
+                            n,
+                            stop_rx.clone(),
+                            ready_tx.clone(),
+                        ))
+                    });
+                    if mqtt.is_none() && nats.is_none() {
+                        let _ = ready_tx.send(Ok(()));
+                    }
                     let retention =
                         tokio::spawn(crate::retention::run(svc.clone(), stop_rx.clone()));
                     crate::transport::serve(
@@ -210,8 +219,8 @@ impl Server {
                         stop_rx.clone(),
                     )
                     .await;
-                    if let Some(m) = mqtt {
-                        let _ = m.await;
+                    for task in [mqtt, nats].into_iter().flatten() {
+                        let _ = task.await;
                     }
                     let _ = retention.await;
                     Ok(())
@@ -231,26 +240,37 @@ impl Server {
             handle,
             thread: Some(thread),
         };
-        match ready_rx.recv_timeout(Duration::from_secs(15)) {
-            Ok(Ok(())) => Ok(server),
-            Ok(Err(e)) => {
-                let _ = server.stop_and_join();
-                Err(e)
-            }
-            Err(_) => {
-                let r = server.stop_and_join();
-                Err(r.err().unwrap_or(ServerError::Mqtt {
-                    url: server
-                        .service
-                        .config
-                        .mqtt
-                        .as_ref()
-                        .map(|m| m.url.clone())
-                        .unwrap_or_default(),
-                    message: "no subscription acknowledgement within 15 s".into(),
-                }))
+        let config = &server.service.config;
+        let reports = usize::from(config.mqtt.is_some()) + usize::from(config.nats.is_some());
+        let late = match (&config.mqtt, &config.nats) {
+            (Some(m), _) => ServerError::Mqtt {
+                url: m.url.clone(),
+                message: "no subscription acknowledgement within 15 s".into(),
+            },
+            (None, n) => ServerError::Config {
+                field: "nats",
+                message: format!(
+                    "{}: JetStream not set up within 15 s",
+                    n.as_ref().map(|n| n.url.as_str()).unwrap_or_default()
+                ),
+            },
+        };
+        let deadline = std::time::Instant::now() + Duration::from_secs(15);
+        for _ in 0..reports.max(1) {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            match ready_rx.recv_timeout(left) {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => {
+                    let _ = server.stop_and_join();
+                    return Err(e);
+                }
+                Err(_) => {
+                    let r = server.stop_and_join();
+                    return Err(r.err().unwrap_or(late));
+                }
             }
         }
+        Ok(server)
     }
 
     /// The bound address (useful with port 0).

@@ -1,5 +1,5 @@
-//! The service: configuration, shared state, the ingestion path shared by HTTP and
-//! MQTT, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
+//! The service: configuration, shared state, the ingestion path shared by HTTP,
+//! MQTT and NATS, and the [`Server`](crate::Server) handle that runs it all on its own tokio runtime.
 
 use crate::auth::Principal;
 use crate::payload::{Encoding, MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation_as};
@@ -46,6 +46,9 @@ pub enum ServerError {
         /// What went wrong.
         message: String,
     },
+    /// NATS JetStream ingestion could not start.
+    #[error(transparent)]
+    Nats(#[from] crate::nats::NatsError),
     /// Another I/O error (runtime, threads).
     #[error("{what}: {source}")]
     Io {
@@ -218,6 +221,8 @@ pub struct ServiceConfig {
     pub max_batch: usize,
     /// MQTT ingestion, if any.
     pub mqtt: Option<MqttConfig>,
+    /// NATS JetStream ingestion, if any.
+    pub nats: Option<crate::nats::NatsConfig>,
     /// What diagnoses (shown by `/health` and the dashboard), e.g. the model's path.
     pub model: String,
     /// Require an API token (or a dashboard session) on every route but `/health`
@@ -247,6 +252,7 @@ impl Default for ServiceConfig {
             max_samples_per_stroke: MAX_SAMPLES_PER_STROKE,
             max_batch: 256,
             mqtt: None,
+            nats: None,
             model: String::new(),
             auth: true,
             allowed_hosts: Vec::new(),
@@ -308,6 +314,9 @@ impl ServiceConfig {
         }
         if let Some(m) = &self.mqtt {
             m.check()?;
+        }
+        if let Some(n) = &self.nats {
+            n.check()?;
         }
         if !self.auth && !self.listen_addr()?.ip().is_loopback() {
             return Err(ServerError::Config {
@@ -507,6 +516,10 @@ pub struct Counters {
     pub rejected_mqtt: AtomicU64,
     /// MQTT messages acknowledged after their commit.
     pub mqtt_acked: AtomicU64,
+    /// NATS messages refused (dead letters, terminated).
+    pub rejected_nats: AtomicU64,
+    /// NATS messages acknowledged (or terminated) after their commit.
+    pub nats_acked: AtomicU64,
     /// Store failures (nothing acknowledged).
     pub store_errors: AtomicU64,
 }
@@ -523,6 +536,8 @@ pub struct Service {
     pub counters: Counters,
     /// Whether the MQTT client is connected (and subscribed).
     pub mqtt_connected: AtomicBool,
+    /// The NATS ingestion's connection and the partitions this instance owns.
+    pub nats_status: crate::nats::NatsStatus,
     /// Start time, ms since the epoch.
     pub started_ms: i64,
     /// Tokens and dashboard sessions.
@@ -564,6 +579,7 @@ impl Service {
             engine,
             counters: Counters::default(),
             mqtt_connected: AtomicBool::new(false),
+            nats_status: crate::nats::NatsStatus::default(),
             started_ms: now_ms(),
             access: crate::access::Access::new(config_auth, tls),
             limits,

@@ -14,6 +14,8 @@ pub mod history;
 pub mod inspect;
 #[cfg(feature = "server")]
 pub mod mqtt_login;
+#[cfg(feature = "server")]
+pub mod nats_login;
 pub mod pca;
 #[cfg(feature = "server")]
 pub mod replay;

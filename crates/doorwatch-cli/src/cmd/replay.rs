@@ -1,5 +1,5 @@
-//! `doorwatch replay`: send a dataset's operations to a running service (HTTP) or to an
-//! MQTT broker — backfill and load generator.
+//! `doorwatch replay`: send a dataset's operations to a running service (HTTP), to an
+//! MQTT broker or to NATS JetStream — backfill and load generator.
 
 use anyhow::Context;
 use doorwatch::dataset::{ReadOptions, SizeHint, Source};
@@ -24,6 +24,8 @@ Examples:
 
   doorwatch replay data/ --mqtt mqtt://127.0.0.1:1883 --ack-log acked.tsv
 
+  doorwatch replay data/ --nats nats://127.0.0.1:4222 --cbor
+
   doorwatch replay ops.jsonl --to http://127.0.0.1:8080 --cbor
 
   DOORWATCH_MQTT_PASSWORD=... doorwatch replay data/ --mqtt mqtts://broker:8883
@@ -41,8 +43,8 @@ pub struct Args {
     #[arg(
         long,
         value_name = "URL",
-        required_unless_present = "mqtt",
-        conflicts_with = "mqtt"
+        required_unless_present_any = ["mqtt", "nats"],
+        conflicts_with_all = ["mqtt", "nats"]
     )]
     pub to: Option<String>,
     /// For an https:// service: the certificate(s) to trust, PEM — the service's own
@@ -50,8 +52,17 @@ pub struct Args {
     #[arg(long, value_name = "FILE", requires = "to")]
     pub ca: Option<PathBuf>,
     /// Publish to this MQTT broker instead, mqtt://HOST[:PORT] or mqtts://HOST[:PORT].
-    #[arg(long, value_name = "URL")]
+    #[arg(long, value_name = "URL", conflicts_with = "nats")]
     pub mqtt: Option<String>,
+    /// Publish to this NATS server's JetStream instead, nats://HOST:PORT or
+    /// tls://HOST:PORT: subject doorwatch.ops.{door}, header Nats-Msg-Id
+    /// {door}/{operation} (a repeat within the stream's de-duplication window is
+    /// counted as already stored). An acknowledgement means the stream has it.
+    #[arg(long, value_name = "URL")]
+    pub nats: Option<String>,
+    /// The NATS login and TLS files.
+    #[command(flatten)]
+    pub nats_login: super::nats_login::NatsLogin,
     /// MQTT topic; `{door}` is replaced by the door id.
     #[arg(
         long,
@@ -101,14 +112,17 @@ const BATCH: usize = 256;
 
 /// Runs `doorwatch replay`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let target = match (&args.to, &args.mqtt) {
-        (Some(u), _) => Target::Http(u.trim_end_matches('/').to_string()),
-        (None, Some(m)) => Target::Mqtt {
+    let target = match (&args.to, &args.mqtt, &args.nats) {
+        (Some(u), _, _) => Target::Http(u.trim_end_matches('/').to_string()),
+        (None, Some(m), _) => Target::Mqtt {
             url: m.clone(),
             topic: args.topic.clone(),
             auth: args.login.auth()?,
         },
-        (None, None) => anyhow::bail!("give --to http(s)://HOST:PORT or --mqtt URL"),
+        (None, None, Some(n)) => Target::Nats(args.nats_login.config(n)?),
+        (None, None, None) => {
+            anyhow::bail!("give --to http(s)://HOST:PORT, --mqtt URL or --nats URL")
+        }
     };
     let cfg = ReplayConfig {
         target,
@@ -172,6 +186,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let what = match &cfg.target {
             Target::Http(u) => format!("to {u}"),
             Target::Mqtt { url, .. } => format!("to MQTT broker {url}"),
+            Target::Nats(n) => format!("to NATS JetStream {}", n.url),
         };
         println!(
             "replayed {} operations {what} in {:.2} s",

@@ -15,7 +15,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 const SERVE_HELP: &str = "\
-Every operation that arrives (HTTP `POST /api/v1/operations`, or an MQTT message) is
+Every operation that arrives (HTTP `POST /api/v1/operations`, an MQTT or a NATS
+message) is
 checked, diagnosed with the model, written to the SQLite history in one transaction
 and acknowledged only after that transaction is on disk (WAL, synchronous=FULL).
 Concurrent arrivals share one commit (group commit). A repeated operation id of a
@@ -92,6 +93,27 @@ pub struct Args {
     /// The MQTT login and TLS files.
     #[command(flatten)]
     pub login: super::mqtt_login::MqttLogin,
+    /// Also take operations from this NATS server's JetStream, nats://HOST:PORT or
+    /// tls://HOST:PORT: subjects doorwatch.ops.{door}, mapped by the server to
+    /// doorwatch.ops.{partition}.{door} (checked at start; the configuration lines are
+    /// shown if missing). Instances share the partitions by leases; one door's
+    /// operations are handled by one instance at a time, in order (docs/service.md).
+    #[arg(long, value_name = "URL")]
+    pub nats: Option<String>,
+    /// The JetStream stream (created if missing, subjects doorwatch.ops.*.*).
+    #[arg(
+        long,
+        value_name = "NAME",
+        default_value = "doorwatch",
+        requires = "nats"
+    )]
+    pub nats_stream: String,
+    /// Number of partitions: the N of the server's {{partition(N,1)}} mapping.
+    #[arg(long, value_name = "N", default_value_t = doorwatch_server::nats::NatsConfig::DEFAULT_PARTITIONS, requires = "nats")]
+    pub nats_partitions: u32,
+    /// The NATS login and TLS files.
+    #[command(flatten)]
+    pub nats_login: super::nats_login::NatsLogin,
     /// The most MQTT messages in flight (received, not yet acknowledged): the MQTT v5
     /// receive-maximum and the number handled at once (1–1024).
     #[arg(long, value_name = "N", default_value_t = MqttConfig::DEFAULT_INFLIGHT, requires = "mqtt")]
@@ -305,6 +327,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             }),
             None => None,
         },
+        nats: match &args.nats {
+            Some(url) => Some(doorwatch_server::nats::NatsConfig {
+                stream: args.nats_stream.clone(),
+                partitions: args.nats_partitions,
+                ..args.nats_login.config(url)?
+            }),
+            None => None,
+        },
         model: model.clone(),
         auth: !args.no_auth,
         allowed_hosts: args.allowed_host.clone(),
@@ -374,6 +404,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 Some(u) => format!(", user {u}"),
                 None => String::new(),
             }
+        );
+    }
+    if let Some(n) = &config.nats {
+        let _ = writeln!(
+            out,
+            "  NATS       {} stream {}, {} partitions (owned: see /api/v1/health)",
+            n.url, n.stream, n.partitions
         );
     }
     let t = &config.transport;

@@ -14,5 +14,6 @@ mod fuzz;
 mod learn;
 mod mqtt;
 mod mqtt_secure;
+mod nats;
 mod openapi;
 mod transport;
