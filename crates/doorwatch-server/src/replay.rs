@@ -159,9 +159,10 @@ impl ReplayConfig {
 pub struct ReplayReport {
     /// Operations sent.
     pub sent: u64,
-    /// Newly stored (HTTP 201; MQTT: acknowledged by the broker).
+    /// Newly stored (HTTP 201; MQTT: acknowledged by the broker; NATS: by the stream).
     pub accepted: u64,
-    /// Already stored (HTTP 200, idempotent duplicate).
+    /// Already stored (HTTP 200, idempotent duplicate; NATS: dropped by the stream's
+    /// de-duplication window, the same `Nats-Msg-Id`).
     pub duplicates: u64,
     /// Refused by the service (HTTP 4xx).
     pub rejected: u64,

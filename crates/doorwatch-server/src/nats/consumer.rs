@@ -74,7 +74,8 @@ pub async fn work(
                 continue;
             }
         };
-        while let Some(m) = batch.next().await {
+        // The fetch expires after 1 s; a lost connection must not hold the worker.
+        while let Ok(Some(m)) = tokio::time::timeout(Duration::from_secs(3), batch.next()).await {
             match m {
                 Ok(m) => handle(&service, m).await,
                 Err(e) => {
@@ -166,6 +167,9 @@ async fn handle(service: &Arc<Service>, m: Message) {
             None
         }
     };
+    if service.nats_status.abandon.load(Ordering::Relaxed) {
+        return;
+    }
     let kind = settle.unwrap_or(AckKind::Nak(Some(RETRY_DELAY)));
     let acked = matches!(kind, AckKind::Ack | AckKind::Term);
     match m.ack_with(kind).await {

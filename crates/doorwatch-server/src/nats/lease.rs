@@ -86,7 +86,21 @@ impl Leases {
                 _ = stop.wait_for(|s| *s) => break,
                 _ = tick.tick() => {}
             }
-            self.tick(&service, &stream).await;
+            // Bounded: a request to an unreachable server must not hold the loop.
+            tokio::select! {
+                _ = stop.wait_for(|s| *s) => break,
+                _ = tokio::time::timeout(LEASE_TTL, self.tick(&service, &stream)) => {}
+            }
+        }
+        if service
+            .nats_status
+            .abandon
+            .load(std::sync::atomic::Ordering::Relaxed)
+        {
+            for h in self.held.values() {
+                let _ = h.stop.send(true);
+            }
+            return;
         }
         let all: Vec<u32> = self.held.keys().copied().collect();
         for p in all {
@@ -192,12 +206,17 @@ impl Leases {
 
     /// The live keys of the bucket.
     async fn keys(&self) -> Result<HashSet<String>, String> {
-        let mut keys = self.kv.keys().await.map_err(|e| e.to_string())?;
-        let mut out = HashSet::new();
-        while let Some(k) = keys.next().await {
-            out.insert(k.map_err(|e| e.to_string())?);
-        }
-        Ok(out)
+        let list = async {
+            let mut keys = self.kv.keys().await.map_err(|e| e.to_string())?;
+            let mut out = HashSet::new();
+            while let Some(k) = keys.next().await {
+                out.insert(k.map_err(|e| e.to_string())?);
+            }
+            Ok(out)
+        };
+        tokio::time::timeout(Duration::from_secs(2), list)
+            .await
+            .map_err(|_| "no answer within 2 s".to_string())?
     }
 
     /// Stops `p`'s worker after its current message, then deletes the lease (if still
@@ -207,7 +226,7 @@ impl Leases {
             return;
         };
         let _ = h.stop.send(true);
-        let _ = tokio::time::timeout(Duration::from_secs(30), h.task).await;
+        let _ = tokio::time::timeout(Duration::from_secs(10), h.task).await;
         let gone = self.kv.delete_expect_revision(key(p), Some(h.rev));
         match tokio::time::timeout(Duration::from_secs(2), gone).await {
             Ok(Ok(())) => {}

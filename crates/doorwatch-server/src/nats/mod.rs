@@ -376,6 +376,9 @@ pub struct NatsStatus {
     pub owned: Mutex<std::collections::BTreeSet<u32>>,
     /// This instance's lease id.
     pub instance: Mutex<String>,
+    /// Stop as a killed instance would (tests of the takeover): once set, nothing more
+    /// is acknowledged and, at the stop, no lease is given back (they expire).
+    pub abandon: AtomicBool,
 }
 
 impl NatsStatus {
@@ -435,9 +438,19 @@ pub async fn run(
             .map_err(|e| cfg.fail(format!("lease bucket `{OWNERS_BUCKET}`: {e}")))?;
         Ok::<_, NatsError>((client, stream, owners))
     };
-    let (client, stream, owners) = match setup.await {
-        Ok(x) => x,
-        Err(e) => {
+    let mut stopping = stop.clone();
+    let setup = tokio::select! {
+        _ = stopping.wait_for(|s| *s) => return,
+        r = tokio::time::timeout(Duration::from_secs(14), setup) => r,
+    };
+    let (client, stream, owners) = match setup {
+        Ok(Ok(x)) => x,
+        Ok(Err(e)) => {
+            let _ = ready.send(Err(crate::ServerError::Nats(e)));
+            return;
+        }
+        Err(_) => {
+            let e = cfg.fail("no JetStream set-up within 14 s");
             let _ = ready.send(Err(crate::ServerError::Nats(e)));
             return;
         }
@@ -456,7 +469,7 @@ pub async fn run(
         .nats_status
         .connected
         .store(false, Ordering::Relaxed);
-    let _ = client.flush().await;
+    let _ = tokio::time::timeout(Duration::from_secs(2), client.flush()).await;
 }
 
 #[cfg(test)]

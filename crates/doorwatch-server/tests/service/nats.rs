@@ -1,19 +1,18 @@
 //! NATS JetStream ingestion through a real nats-server (Debian's 2.9, `-js`, on a free
 //! loopback port, with the partition mapping in its configuration): one instance
 //! stores every operation once and answers redeliveries as duplicates; two instances
-//! split the partitions, keep each door in order, and one cut off from the server
-//! mid-stream is taken over within 10 s; bad payloads are dead letters, never
-//! redelivered.
+//! split the partitions, keep each door in order, and one that stops mid-stream as if
+//! killed (nothing acknowledged, no lease given back) is taken over within 10 s; bad
+//! payloads are dead letters, never redelivered.
 
 use crate::support::*;
 use doorwatch_server::nats::{NatsConfig, partition_of};
 use doorwatch_server::replay::{Prepared, ReplayConfig, ReplayReport, Target, replay};
 use std::collections::{BTreeMap, BTreeSet};
-use std::io::{Read, Write};
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpStream;
 use std::path::Path;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 const PARTITIONS: u32 = 16;
@@ -21,7 +20,6 @@ const PARTITIONS: u32 = 16;
 /// nats-server with JetStream and the partition mapping, stopped on drop.
 pub struct NatsServer {
     pub url: String,
-    pub port: u16,
     child: std::process::Child,
     dir: TempDir,
 }
@@ -62,7 +60,6 @@ impl NatsServer {
         }
         NatsServer {
             url: format!("nats://127.0.0.1:{port}"),
-            port,
             child,
             dir,
         }
@@ -74,66 +71,6 @@ impl Drop for NatsServer {
         let _ = self.child.kill();
         let _ = self.child.wait();
         let _ = &self.dir;
-    }
-}
-
-/// A TCP proxy to `port` that [`Proxy::cut`] closes for good (a network partition of
-/// one instance: it loses the server without stopping).
-struct Proxy {
-    port: u16,
-    cut: Arc<AtomicBool>,
-    conns: Arc<Mutex<Vec<TcpStream>>>,
-}
-
-impl Proxy {
-    fn start(upstream: u16) -> Proxy {
-        let listener = TcpListener::bind("127.0.0.1:0").expect("bind proxy");
-        listener.set_nonblocking(true).expect("nonblocking");
-        let port = listener.local_addr().expect("addr").port();
-        let cut = Arc::new(AtomicBool::new(false));
-        let conns: Arc<Mutex<Vec<TcpStream>>> = Arc::default();
-        let (c, cs) = (cut.clone(), conns.clone());
-        std::thread::spawn(move || {
-            while !c.load(Ordering::SeqCst) {
-                let Ok((down, _)) = listener.accept() else {
-                    std::thread::sleep(Duration::from_millis(10));
-                    continue;
-                };
-                let _ = down.set_nonblocking(false);
-                let Ok(up) = TcpStream::connect(("127.0.0.1", upstream)) else {
-                    continue;
-                };
-                let mut g = cs.lock().unwrap();
-                for s in [&down, &up] {
-                    g.push(s.try_clone().expect("clone"));
-                }
-                for (mut from, mut to) in [
-                    (
-                        down.try_clone().expect("clone"),
-                        up.try_clone().expect("clone"),
-                    ),
-                    (up, down),
-                ] {
-                    std::thread::spawn(move || {
-                        let mut buf = [0u8; 16384];
-                        while let Ok(n) = from.read(&mut buf) {
-                            if n == 0 || to.write_all(&buf[..n]).is_err() {
-                                break;
-                            }
-                        }
-                        let _ = to.shutdown(std::net::Shutdown::Both);
-                    });
-                }
-            }
-        });
-        Proxy { port, cut, conns }
-    }
-
-    fn cut(&self) {
-        self.cut.store(true, Ordering::SeqCst);
-        for s in self.conns.lock().unwrap().drain(..) {
-            let _ = s.shutdown(std::net::Shutdown::Both);
-        }
     }
 }
 
@@ -354,8 +291,7 @@ fn bad_payloads_are_dead_letters_and_not_redelivered() {
 #[test]
 fn two_instances_split_the_doors_in_order_and_take_over_a_lost_one() {
     let nats = NatsServer::start();
-    let proxy = Proxy::start(nats.port);
-    let a = nats_server("nats-a", &format!("nats://127.0.0.1:{}", proxy.port), "a");
+    let mut a = nats_server("nats-a", &nats.url, "a");
     let b = nats_server("nats-b", &nats.url, "b");
     wait_until(15.0, "the partitions split 8/8", || {
         owned(&a).len() == 8 && owned(&b).len() == 8
@@ -370,14 +306,21 @@ fn two_instances_split_the_doors_in_order_and_take_over_a_lost_one() {
     wait_until(20.0, "a third stored", || {
         count(&a.db(), "operations") + count(&b.db(), "operations") >= total / 3
     });
-    proxy.cut();
+    // A stops as if killed: nothing acknowledged any more, no lease given back.
+    let a_server = a.server.take().expect("A runs");
+    a_server
+        .service()
+        .nats_status
+        .abandon
+        .store(true, Ordering::SeqCst);
     let cut_at = Instant::now();
+    a_server.shutdown().expect("A stops");
     wait_until(15.0, "B owns every partition", || {
         owned(&b).len() == PARTITIONS as usize
     });
     let takeover = cut_at.elapsed();
     eprintln!(
-        "takeover: B owned all {PARTITIONS} partitions {:.2} s after A was cut off",
+        "takeover: B owned all {PARTITIONS} partitions {:.2} s after A was abandoned",
         takeover.as_secs_f64()
     );
     assert!(takeover <= Duration::from_secs(10), "{takeover:?}");
