@@ -62,7 +62,7 @@ enum Command {
     Calibrate(cmd::calibrate::Args),
     #[cfg(feature = "server")]
     /// Run the door-health service: HTTP API, dashboard, SQLite history, MQTT ingestion.
-    Serve(cmd::serve::Args),
+    Serve(Box<cmd::serve::Args>),
     #[cfg(feature = "server")]
     /// Send a dataset's operations to a running service (backfill, load generator).
     Replay(cmd::replay::Args),
@@ -92,7 +92,7 @@ fn main() -> ExitCode {
         Command::Evaluate(a) => cmd::evaluate::run(a),
         Command::Calibrate(a) => cmd::calibrate::run(a),
         #[cfg(feature = "server")]
-        Command::Serve(a) => cmd::serve::run(a),
+        Command::Serve(a) => cmd::serve::run(*a),
         #[cfg(feature = "server")]
         Command::Replay(a) => cmd::replay::run(a),
         #[cfg(feature = "server")]

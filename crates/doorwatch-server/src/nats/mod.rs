@@ -287,7 +287,7 @@ impl NatsConfig {
     }
 }
 
-/// Where the description of a connection error ends: async-nats's text, with the
+/// The text of a connection error: async-nats's, with the
 /// authorisation case made clear.
 fn describe(e: &async_nats::ConnectError) -> String {
     let t = e.to_string();
@@ -479,7 +479,7 @@ mod tests {
     #[test]
     fn fnv1a_partition_vectors() {
         // FNV-1a 32 of "a" is 0xe40c292c (the published test vector).
-        assert_eq!(partition_of("a", u32::MAX), 0xe40c_292c % u32::MAX);
+        assert_eq!(partition_of("a", u32::MAX), 0xe40c_292c);
         assert_eq!(partition_of("anything", 1), 0);
         assert_eq!(partition_of("T01-D1", 16), 0);
         assert_eq!(partition_of("T02-D3", 16), 9);
