@@ -14,6 +14,7 @@ mod fuzz;
 mod learn;
 mod mqtt;
 mod mqtt_secure;
+mod nats;
 mod openapi;
 mod pg_cluster;
 mod store_suite;
