@@ -59,7 +59,7 @@ summary_props = {
     "door_id": STR,
     "operation_id": STR,
     "received_at": TIME,
-    "source": {"type": "string", "enum": ["http", "mqtt"]},
+    "source": {"type": "string", "enum": ["http", "mqtt", "nats"]},
     "profile_s": NUM,
     "label": nullable({**STR, "description": "the label the sender gave (known condition), if any"}),
     "verdict": VERDICT,
@@ -172,7 +172,7 @@ schemas = {
     "RejectedRecord": obj({
         "rejected_id": INT,
         "received_at": TIME,
-        "origin": {"type": "string", "enum": ["mqtt", "http"]},
+        "origin": {"type": "string", "enum": ["mqtt", "http", "nats"]},
         "topic": nullable({**STR, "description": "the MQTT topic, escaped"}),
         "topic_door": nullable({**STR, "description": "the door id the topic names (the filter's + level), escaped"}),
         "door_id": nullable({**STR, "description": "the payload's door_id as given, escaped; null when it could not be read"}),

@@ -72,9 +72,9 @@ pub const ACK_WAIT: Duration = Duration::from_secs(5);
 pub const PROGRESS_EVERY: Duration = Duration::from_secs(2);
 /// The header that marks the start-up mapping probes (acknowledged and skipped).
 pub const PROBE_HEADER: &str = "Doorwatch-Probe";
-/// Where NATS operations are recorded as coming from. The store has no NATS origin yet
-/// (`crate::store` is another change's); the subject is kept in each dead letter.
-pub const ORIGIN: crate::store::Origin = crate::store::Origin::Mqtt;
+/// Where NATS operations are recorded as coming from (the `source` column, `nats`); the
+/// subject is kept in each dead letter.
+pub const ORIGIN: crate::store::Origin = crate::store::Origin::Nats;
 
 /// NATS JetStream ingestion settings. The password and token are never serialised and
 /// never shown by `Debug`.

@@ -16,6 +16,8 @@ pub enum Origin {
     Http,
     /// An MQTT message.
     Mqtt,
+    /// A NATS JetStream message.
+    Nats,
 }
 
 impl Origin {
@@ -24,6 +26,7 @@ impl Origin {
         match self {
             Origin::Http => "http",
             Origin::Mqtt => "mqtt",
+            Origin::Nats => "nats",
         }
     }
 }
