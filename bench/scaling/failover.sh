@@ -23,7 +23,8 @@ NATS=$(command -v nats-server || echo /usr/sbin/nats-server)
 WORK=$(mktemp -d); chown postgres "$WORK"
 PIDS=()
 cleanup() {
-  for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true
+  for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
+  # (not a bare `wait`: the PostgreSQL server is a child too, and stops only below)
   [ -f "$WORK/pg/postmaster.pid" ] && kill -INT "$(head -1 "$WORK/pg/postmaster.pid")" 2>/dev/null
   for _ in $(seq 100); do [ -f "$WORK/pg/postmaster.pid" ] || break; sleep 0.1; done
   rm -rf "$WORK"
