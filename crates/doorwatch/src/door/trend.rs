@@ -64,6 +64,48 @@ pub struct HingeFit {
     pub level_se: f64,
 }
 
+/// One onset's least-squares fit of `y = b·max(0, i − k)`.
+#[derive(Debug, Clone, Copy)]
+struct OnsetFit {
+    /// The onset.
+    k: usize,
+    /// Residual sum of squares.
+    rss: f64,
+    /// Slope.
+    b: f64,
+    /// `Σ g²`.
+    sgg: f64,
+    /// Rising points, `n − 1 − k` (= `g` at the last point).
+    m: f64,
+}
+
+/// The fit at every onset with at least three rising points, latest onset first. Suffix
+/// sums over `i > k`: `s1 = Σ y_i`, `s2 = Σ i y_i`, so that with `m = n − 1 − k` rising
+/// points `Σ g² = m(m+1)(2m+1)/6` and `Σ g y = s2 − k s1`: O(n) in all.
+fn onset_fits(y: &[f64]) -> impl Iterator<Item = OnsetFit> + '_ {
+    let n = y.len();
+    let syy: f64 = y.iter().map(|v| v * v).sum();
+    let (mut s1, mut s2) = (0.0, 0.0);
+    (0..n.saturating_sub(1)).rev().filter_map(move |k| {
+        s1 += y[k + 1];
+        s2 += (k + 1) as f64 * y[k + 1];
+        let m = (n - 1 - k) as f64;
+        if m < 3.0 {
+            return None;
+        }
+        let sgg = m * (m + 1.0) * (2.0 * m + 1.0) / 6.0;
+        let sgy = s2 - k as f64 * s1;
+        let b = sgy / sgg;
+        Some(OnsetFit {
+            k,
+            rss: (syy - b * sgy).max(0.0),
+            b,
+            sgg,
+            m,
+        })
+    })
+}
+
 /// Fits `y = a + b max(0, i − k)` (see the [module docs](self)); `None` with fewer than
 /// 4 points or a non-finite value.
 pub fn hinge_fit(y: &[f64], sigma: f64) -> Option<HingeFit> {
@@ -71,27 +113,14 @@ pub fn hinge_fit(y: &[f64], sigma: f64) -> Option<HingeFit> {
     if n < 4 || y.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let syy: f64 = y.iter().map(|v| v * v).sum();
-    // Suffix sums over i > k: s1 = Σ y_i, s2 = Σ i y_i, so that with m = n − 1 − k
-    // rising points Σ g² = m(m+1)(2m+1)/6 and Σ g y = s2 − k s1: O(n) in all.
-    let (mut s1, mut s2) = (0.0, 0.0);
-    let mut best: Option<(f64, usize, f64, f64)> = None;
-    for k in (0..n - 1).rev() {
-        s1 += y[k + 1];
-        s2 += (k + 1) as f64 * y[k + 1];
-        let m = (n - 1 - k) as f64;
-        if m < 3.0 {
-            continue;
+    let best = onset_fits(y).fold(None, |best: Option<OnsetFit>, f| {
+        if best.is_none_or(|b| f.rss < b.rss) {
+            Some(f)
+        } else {
+            best
         }
-        let sgg = m * (m + 1.0) * (2.0 * m + 1.0) / 6.0;
-        let sgy = s2 - k as f64 * s1;
-        let b = sgy / sgg;
-        let rss = (syy - b * sgy).max(0.0);
-        if best.is_none_or(|bb| rss < bb.0) {
-            best = Some((rss, k, b, sgg));
-        }
-    }
-    let (rss, k, b, sgg) = best?;
+    })?;
+    let (rss, k, b, sgg) = (best.rss, best.k, best.b, best.sgg);
     let resid_sd = (rss / (n as f64 - 2.0)).sqrt();
     let s = sigma.max(resid_sd);
     let g_last = (n - 1 - k) as f64;
@@ -125,23 +154,8 @@ pub fn prognosis_over_onsets(y: &[f64], sigma: f64, limit: f64, c: f64) -> Optio
     if n < 4 || y.iter().any(|v| !v.is_finite()) || !limit.is_finite() || !(0.0..1.0).contains(&c) {
         return None;
     }
-    // Every onset's fit, with the suffix sums of `hinge_fit`: (rss, slope, Σg², g_last).
-    let syy: f64 = y.iter().map(|v| v * v).sum();
-    let (mut s1, mut s2) = (0.0, 0.0);
-    let mut fits: Vec<(f64, f64, f64, f64)> = Vec::with_capacity(n);
-    for k in (0..n - 1).rev() {
-        s1 += y[k + 1];
-        s2 += (k + 1) as f64 * y[k + 1];
-        let m = (n - 1 - k) as f64;
-        if m < 3.0 {
-            continue;
-        }
-        let sgg = m * (m + 1.0) * (2.0 * m + 1.0) / 6.0;
-        let sgy = s2 - k as f64 * s1;
-        let b = sgy / sgg;
-        fits.push(((syy - b * sgy).max(0.0), b, sgg, m));
-    }
-    let rss_min = fits.iter().map(|f| f.0).fold(f64::INFINITY, f64::min);
+    let fits: Vec<OnsetFit> = onset_fits(y).collect();
+    let rss_min = fits.iter().map(|f| f.rss).fold(f64::INFINITY, f64::min);
     let s = sigma.max((rss_min / (n as f64 - 2.0)).sqrt());
     if !(s.is_finite() && s > 0.0) {
         return None;
@@ -161,7 +175,7 @@ pub fn prognosis_over_onsets(y: &[f64], sigma: f64, limit: f64, c: f64) -> Optio
     // confidence gives no prognosis, without the weights (most healthy windows).
     let t_max = fits
         .iter()
-        .map(|&(_, b, sgg, _)| b * sgg.sqrt() / s)
+        .map(|f| f.b * f.sgg.sqrt() / s)
         .fold(f64::NEG_INFINITY, f64::max);
     if phi(t_max) < 0.5 + c / 2.0 {
         return None;
@@ -169,13 +183,9 @@ pub fn prognosis_over_onsets(y: &[f64], sigma: f64, limit: f64, c: f64) -> Optio
     // Weights, without the negligible onsets; then each onset's (w, b, se, g).
     let mut terms: Vec<(f64, f64, f64, f64)> = fits
         .iter()
-        .map(|&(rss, b, sgg, g)| {
-            (
-                (-(rss - rss_min) / (2.0 * s * s)).exp(),
-                b,
-                s / sgg.sqrt(),
-                g,
-            )
+        .map(|f| {
+            let w = (-(f.rss - rss_min) / (2.0 * s * s)).exp();
+            (w, f.b, s / f.sgg.sqrt(), f.m)
         })
         .filter(|t| t.0 > 1e-9)
         .collect();
