@@ -76,6 +76,10 @@ class FiguresTest(unittest.TestCase):
         self.assertIn("alpha 3.00 % vs 2.00 %", fails[-1])
 
 
+# The untrained fault classes of the protocol's unknown set (--faults of generalise.FULL).
+UNTRAINED = set(generalise.FULL["unknown"][generalise.FULL["unknown"].index("--faults") + 1].split(","))
+
+
 class EndToEndTest(unittest.TestCase):
     def test_quick_run(self):
         dw = os.environ.get("DOORWATCH")
@@ -94,7 +98,7 @@ class EndToEndTest(unittest.TestCase):
                     self.assertGreater(r[s]["healthy"], 0)
                 self.assertTrue(0.0 <= r["false_alarm_pct"] <= 100.0)
                 self.assertGreater(r["unknown"]["n"], 0)
-                self.assertEqual(set(r["unknown"]["per_class"]), {"lubrication", "obstruction"})
+                self.assertEqual(set(r["unknown"]["per_class"]), UNTRAINED)
                 self.assertTrue(0.0 <= r["unknown"]["pct"] <= 100.0)
                 for side in ("doorwatch", "reference"):
                     e = r["estimate"][side]

@@ -4,6 +4,7 @@ mod dataset;
 mod estimate;
 mod features;
 mod fleet;
+mod generalise;
 mod help;
 mod pca;
 mod pipeline;
