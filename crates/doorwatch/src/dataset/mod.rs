@@ -32,12 +32,18 @@
 //!   of datasets ([`Archive`]) or, with the cargo feature `parquet`, a Parquet fleet
 //!   archive (`ParquetSource`, `ParquetWriter`).
 //!
+//! # Writing
+//!
+//! [`push_f64`] writes a float as `Display` does (shortest round-trip, no exponent), for
+//! the CSV and table outputs of the commands, several times faster than `write!`.
+//!
 //! Every error names the file, the line and the column (field) and what was expected.
 //! With [`OnError::Skip`] a bad operation is skipped and reported in
 //! [`Loaded::skipped`] with its error — counted, never silently dropped.
 
 mod archive;
 mod decimal;
+mod display;
 mod events;
 mod folder;
 mod jsonl;
@@ -55,6 +61,7 @@ mod work;
 mod writer;
 
 pub use archive::{Archive, MAX_ARCHIVE_DEPTH, Member};
+pub use display::push_f64;
 pub use events::{
     EVENTS_COLUMNS, EVENTS_HEADER, EVENTS_HEADER_NOTE, Event, EventKind, parse_events_csv,
     read_events, write_events_csv,

@@ -149,13 +149,43 @@ pub(super) fn read_table(
     path: &Path,
     select: impl FnOnce(&TableFile) -> anyhow::Result<(Vec<usize>, Vec<usize>)>,
 ) -> anyhow::Result<(Table, Vec<usize>, Vec<usize>)> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = read_file(path).with_context(|| format!("cannot read {}", path.display()))?;
     let file = TableFile::parse(&bytes, path)?;
     let (numeric, textual) = select(&file).with_context(|| format!("{}", path.display()))?;
     let pb = progress(file.body_len() as u64, "reading");
     let table = file.read(&numeric, &textual, &mut |done| pb.set_position(done))?;
     pb.finish_and_clear();
     Ok((table, numeric, textual))
+}
+
+/// Files from this size on are read by every thread of the pool, each its own part.
+const PARALLEL_READ: u64 = 8 << 20;
+
+/// The whole file, as `std::fs::read` gives it; a large file is read in parallel parts
+/// (the copy from the page cache and the first touch of the buffer's pages cost as much
+/// as parsing a quarter of it on one thread). A file that shrinks while it is read is an
+/// error; bytes it gained are read too.
+fn read_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    use rayon::prelude::*;
+    use std::io::{Read, Seek, SeekFrom};
+    let len = std::fs::metadata(path)?.len();
+    if len < PARALLEL_READ {
+        return std::fs::read(path);
+    }
+    let size = usize::try_from(len).map_err(|_| std::io::Error::other("file too large"))?;
+    let mut buf = vec![0u8; size];
+    let part = size / rayon::current_num_threads().max(1) + 1;
+    buf.par_chunks_mut(part)
+        .enumerate()
+        .try_for_each(|(i, chunk)| -> std::io::Result<()> {
+            let mut f = std::fs::File::open(path)?;
+            f.seek(SeekFrom::Start((i * part) as u64))?;
+            f.read_exact(chunk)
+        })?;
+    let mut f = std::fs::File::open(path)?;
+    f.seek(SeekFrom::Start(len))?;
+    f.read_to_end(&mut buf)?;
+    Ok(buf)
 }
 
 pub(super) fn note_ignored(path: &Path, header: &[String], used: &[usize]) {

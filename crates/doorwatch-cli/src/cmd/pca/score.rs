@@ -4,7 +4,7 @@
 use super::super::common::{Format, progress};
 use super::{ScoreArgs, note_ignored, read_table, sig};
 use anyhow::{Context, bail};
-use doorwatch::dataset::Table;
+use doorwatch::dataset::{Table, push_f64};
 use doorwatch::detect::{Contributions, PcaModel, PersistenceFilter, Scratch};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -84,6 +84,9 @@ struct Header<'a> {
     n_train: usize,
 }
 
+/// Rows per block of the parallel scoring.
+const SCORE_BLOCK: usize = 1 << 16;
+
 /// Rows written per block of the parallel formatting.
 const ROWS_PER_BLOCK: usize = 512;
 
@@ -154,36 +157,38 @@ where
             }
             Format::Csv => {
                 write!(out, "{},{}", r + 1, table.lines[r])?;
-                if let Some(id) = (self.id_of)(r) {
-                    write!(out, ",{id}")?;
+                for text in [(self.id_of)(r), (self.door_of)(r)].into_iter().flatten() {
+                    out.push(b',');
+                    out.extend_from_slice(text.as_bytes());
                 }
-                if let Some(d) = (self.door_of)(r) {
-                    write!(out, ",{d}")?;
+                for v in [s.spe, s.t2, s.phi] {
+                    out.push(b',');
+                    push_f64(out, v);
                 }
-                write!(
-                    out,
-                    ",{},{},{},{},{},{},{},{},{},{}",
-                    s.spe,
-                    s.t2,
-                    s.phi,
+                for b in [
                     s.spe_exceeded,
                     s.t2_exceeded,
                     s.phi_exceeded,
                     s.fault,
                     alarm,
-                    top,
-                    c.basis.as_str()
-                )?;
-                for v in c
+                ] {
+                    out.extend_from_slice(if b { b",true" } else { b",false" });
+                }
+                for text in [top, c.basis.as_str()] {
+                    out.push(b',');
+                    out.extend_from_slice(text.as_bytes());
+                }
+                for &v in c
                     .spe
                     .iter()
                     .chain(&c.spe_rbc)
                     .chain(&c.t2_rbc)
                     .chain(&c.phi_rbc)
                 {
-                    write!(out, ",{v}")?;
+                    out.push(b',');
+                    push_f64(out, v);
                 }
-                writeln!(out)?;
+                out.push(b'\n');
             }
             Format::Table => {
                 let mark =
@@ -384,23 +389,30 @@ pub(super) fn score(a: ScoreArgs) -> anyhow::Result<()> {
             table.lines[r]
         )
     };
-    let mut stats = Vec::new();
     let mut failure = None;
-    if model
-        .score_batch_into(&table.values, &mut scratch, &mut stats)
-        .is_err()
+    // Blocks of rows scored in parallel, kept as blocks (in order); on an error, the
+    // rows again one by one up to the failing one.
+    let stats: Vec<Vec<_>> = match table
+        .values
+        .par_chunks(SCORE_BLOCK * width.max(1))
+        .map(|block| model.score_batch(block))
+        .collect::<Result<Vec<_>, _>>()
     {
-        stats.clear();
-        for (r, x) in table.values.chunks_exact(width).enumerate() {
-            match model.score_into(x, &mut scratch) {
-                Ok(s) => stats.push(s),
-                Err(e) => {
-                    failure = Some(anyhow::Error::new(e).context(cannot(r)));
-                    break;
+        Ok(blocks) => blocks,
+        Err(_) => {
+            let mut rows = Vec::new();
+            for (r, x) in table.values.chunks_exact(width).enumerate() {
+                match model.score_into(x, &mut scratch) {
+                    Ok(s) => rows.push(s),
+                    Err(e) => {
+                        failure = Some(anyhow::Error::new(e).context(cannot(r)));
+                        break;
+                    }
                 }
             }
+            vec![rows]
         }
-    }
+    };
     // Persistence per door, in file order, and the rows to write.
     let mut filters: HashMap<&str, PersistenceFilter> = HashMap::new();
     // Without a door column all rows are one sequence.
@@ -414,7 +426,7 @@ pub(super) fn score(a: ScoreArgs) -> anyhow::Result<()> {
         phi_exceeded: 0,
     };
     let mut written: Vec<(usize, bool)> = Vec::new();
-    for (r, s) in stats.iter().enumerate() {
+    for (r, s) in stats.iter().flatten().enumerate() {
         let alarm = match door_of(r) {
             Some(d) => filters
                 .entry(d)

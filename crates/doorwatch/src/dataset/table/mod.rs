@@ -182,13 +182,14 @@ impl<'a> TableFile<'a> {
         self.read_in_chunks(&roles, numeric.len(), text.len(), progress, chunk)
     }
 
-    /// The body cut into chunks of about `chunk` bytes (each
-    /// ended at a `\n`), read in parallel on the current rayon pool in waves of a few
-    /// chunks per thread (progress after each wave) and joined in file order. The result
-    /// is that of one sequential pass: every chunk reads its rows as the whole file would
-    /// (the fast path may look past the chunk's end, never across a row), line numbers are
-    /// counted per chunk and shifted when joined, and the first error in file order wins —
-    /// a blank line is an error when a non-blank line follows it in any later chunk.
+    /// The body cut into chunks of about `chunk` bytes (each ended at a `\n`), read in
+    /// parallel on the current rayon pool in waves of a few chunks per thread (progress
+    /// after each wave). The result is that of one sequential pass: the lines of every
+    /// chunk are counted first, so that each chunk writes its rows straight into its own
+    /// part of the table's vectors (no copy, no growing) and knows the number of its first
+    /// line; every chunk reads its rows as the whole file would (the fast path may look
+    /// past the chunk's end, never across a row); the first error in file order wins — a
+    /// blank line is an error when a non-blank line follows it in any later chunk.
     fn read_in_chunks(
         &self,
         roles: &[Role],
@@ -198,7 +199,8 @@ impl<'a> TableFile<'a> {
         chunk: usize,
     ) -> Result<Table, DatasetError> {
         let start = self.body_start;
-        let n = self.text.len();
+        let bytes = self.text.as_bytes();
+        let n = bytes.len();
         let threads = rayon::current_num_threads().max(1);
         // Chunks: about `chunk` bytes, or fewer so that every thread gets some.
         let size = chunk.min((n - start) / threads + 1).max(1);
@@ -206,59 +208,100 @@ impl<'a> TableFile<'a> {
         let mut at = start;
         while at < n {
             let target = at.saturating_add(size).min(n);
-            at = match memchr::memchr(b'\n', &self.text.as_bytes()[target.saturating_sub(1)..]) {
+            at = match memchr::memchr(b'\n', &bytes[target.saturating_sub(1)..]) {
                 Some(p) => (target + p).min(n),
                 None => n,
             };
             bounds.push(at);
         }
-        let ranges: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+        // Each chunk's lines (its rows at most): its `\n`s, and the last line of a text
+        // without a final `\n`.
+        let counts: Vec<usize> = bounds
+            .par_windows(2)
+            .map(|w| {
+                let c = &bytes[w[0]..w[1]];
+                memchr::memchr_iter(b'\n', c).count() + usize::from(c.last() != Some(&b'\n'))
+            })
+            .collect();
+        let total = counts.iter().sum::<usize>();
         let mut out = Table {
             header: self.header.clone(),
-            ..Table::default()
+            lines: vec![0; total],
+            values: vec![0.0; total.checked_mul(numbers).ok_or_else(|| self.too_large())?],
+            texts: Vec::new(),
         };
-        // Lines before the current chunk (the header is line 1).
-        let mut base = 1usize;
+        // Every chunk's slices of `lines` and `values`, in file order.
+        let mut slots = Vec::with_capacity(counts.len());
+        {
+            let (mut lines, mut values) = (&mut out.lines[..], &mut out.values[..]);
+            let mut base = 1usize; // the header is line 1
+            for (w, &c) in bounds.windows(2).zip(&counts) {
+                let (l, rest_l) = lines.split_at_mut(c);
+                let (v, rest_v) = values.split_at_mut(c * numbers);
+                slots.push(Slot {
+                    range: (w[0], w[1]),
+                    base,
+                    lines: l,
+                    values: v,
+                });
+                (lines, values) = (rest_l, rest_v);
+                base += c;
+            }
+        }
+        // Rows written so far (a chunk with blank lines writes fewer than its lines).
+        let mut rows = 0usize;
+        // Where each chunk's rows went and how many, to close the gaps of blank lines.
+        let mut placed: Vec<(usize, usize)> = Vec::with_capacity(counts.len());
         // A blank line (absolute) that only blank lines have followed so far.
         let mut blank: Option<usize> = None;
-        for wave in ranges.chunks(WAVE * threads) {
+        let mut at_line = 0usize;
+        for wave in slots.chunks_mut(WAVE * threads) {
             let parts: Vec<Result<Part, DatasetError>> = wave
-                .par_iter()
-                .map(|&(s, e)| {
+                .par_iter_mut()
+                .map(|slot| {
                     let mut r = Rows {
                         file: self,
                         roles,
-                        values: vec![0.0; numbers],
+                        row: vec![0.0; numbers],
                         texts: vec![(0, 0); texts],
+                        slot,
                         out: Part::default(),
                     };
+                    let (s, e) = r.slot.range;
                     r.run(s, e).map(|()| r.out)
                 })
                 .collect();
-            let more = |f: fn(&Part) -> usize| parts.iter().flatten().map(f).sum::<usize>();
-            out.lines.reserve(more(|p| p.lines.len()));
-            out.values.reserve(more(|p| p.values.len()));
-            out.texts.reserve(more(|p| p.texts.len()));
-            for part in parts {
+            for (part, slot) in parts.into_iter().zip(wave.iter()) {
                 if let Some(b) = blank
-                    && part.as_ref().map_or(true, |p| !p.lines.is_empty())
+                    && part.as_ref().map_or(true, |p| p.rows > 0)
                 {
                     return Err(self.blank_line(roles.len(), b));
                 }
-                let mut part = part.map_err(|e| shifted(e, base))?;
+                let part = part.map_err(|e| shifted(e, slot.base))?;
                 if blank.is_none() {
-                    blank = part.blank.map(|b| b + base);
+                    blank = part.blank.map(|b| b + slot.base);
                 }
-                for l in &mut part.lines {
-                    *l += base;
-                }
-                out.lines.extend_from_slice(&part.lines);
-                out.values.extend_from_slice(&part.values);
+                placed.push((at_line, part.rows));
+                at_line += slot.lines.len();
+                rows += part.rows;
                 out.texts.extend(part.texts);
-                base += part.count;
             }
-            progress((wave.last().map_or(n, |w| w.1) - start) as u64);
+            progress((wave.last().map_or(n, |w| w.range.1) - start) as u64);
         }
+        drop(slots);
+        // Close the gaps that blank lines left (only trailing blank lines can, the others
+        // are errors), then cut the vectors to the rows read.
+        let mut to = 0usize;
+        for (from, len) in placed {
+            if from != to {
+                out.lines.copy_within(from..from + len, to);
+                out.values
+                    .copy_within(from * numbers..(from + len) * numbers, to * numbers);
+            }
+            to += len;
+        }
+        out.lines.truncate(rows);
+        out.values.truncate(rows * numbers);
         progress((n - start) as u64);
         if out.lines.is_empty() {
             return Err(DatasetError::Invalid {
@@ -267,6 +310,14 @@ impl<'a> TableFile<'a> {
             });
         }
         Ok(out)
+    }
+
+    /// The error of a table whose cells do not fit in memory's address space.
+    fn too_large(&self) -> DatasetError {
+        DatasetError::Invalid {
+            context: self.path.display().to_string(),
+            message: "too many cells for this machine's address space".into(),
+        }
     }
 
     /// The error of a blank line `line` followed by a non-blank one.
@@ -295,43 +346,43 @@ fn shifted(mut e: DatasetError, base: usize) -> DatasetError {
     e
 }
 
-/// The rows of one chunk, with line numbers counted from its start (its first line is
-/// line 1).
+/// One chunk of a parallel read: its bytes, the number of its first line, and its part
+/// of the table's line numbers and numeric cells (one entry or row per line).
+struct Slot<'t> {
+    range: (usize, usize),
+    base: usize,
+    lines: &'t mut [usize],
+    values: &'t mut [f64],
+}
+
+/// What a chunk read besides what it wrote into its slot.
 #[derive(Default)]
 struct Part {
-    lines: Vec<usize>,
-    values: Vec<f64>,
+    /// Rows written into the slot (its lines, less blank ones).
+    rows: usize,
     texts: Vec<String>,
-    /// Lines in the chunk.
-    count: usize,
-    /// The first blank line that only blank lines follow, to the chunk's end.
+    /// The first blank line that only blank lines follow, to the chunk's end (counted
+    /// from the chunk's first line, 1).
     blank: Option<usize>,
 }
 
-/// The state of one read: the row being read and the chunk's rows so far.
-struct Rows<'f, 'a> {
+/// The state of one chunk's read: the row being read and the chunk's rows so far.
+struct Rows<'f, 'a, 's, 't> {
     file: &'f TableFile<'a>,
     roles: &'f [Role],
     /// The numeric cells of the current row.
-    values: Vec<f64>,
+    row: Vec<f64>,
     /// The text cells of the current row, as byte ranges of the file's text.
     texts: Vec<(usize, usize)>,
+    slot: &'s mut Slot<'t>,
     out: Part,
 }
 
-impl Rows<'_, '_> {
+impl Rows<'_, '_, '_, '_> {
     /// Reads the lines of `[start, end)` (`end` just after a `\n`, or the end of the text).
     fn run(&mut self, start: usize, end: usize) -> Result<(), DatasetError> {
         let text = self.file.text;
         let bytes = text.as_bytes();
-        // Room for the rows, guessed from the first line's length (at most 2× too much
-        // for realistic tables; the vectors grow if the guess is short).
-        let first = memchr::memchr(b'\n', &bytes[start..end]).map_or(end - start, |p| p + 1);
-        let guess = (end - start) / first.max(1) + 16;
-        self.out.lines.reserve(guess);
-        self.out
-            .values
-            .reserve(guess.saturating_mul(self.values.len()));
         let mut window = fast::Window::new();
         let mut pos = start;
         let mut line = 0usize;
@@ -341,9 +392,9 @@ impl Rows<'_, '_> {
             line += 1;
             if blank.is_none()
                 && let Some(next) =
-                    window.row(bytes, pos, self.roles, &mut self.values, &mut self.texts)
+                    window.row(bytes, pos, self.roles, &mut self.row, &mut self.texts)
             {
-                self.push(line);
+                self.push(line)?;
                 pos = next;
                 continue;
             }
@@ -356,26 +407,39 @@ impl Rows<'_, '_> {
                 return Err(self.file.blank_line(self.roles.len(), b));
             } else {
                 self.general_row(content, pos, line)?;
-                self.push(line);
+                self.push(line)?;
             }
             pos = stop + 1;
         }
-        self.out.count = line;
         self.out.blank = blank;
         Ok(())
     }
 
-    /// Appends the current row.
+    /// Writes the current row (the chunk's line `line`) into the slot.
     #[inline(always)]
-    fn push(&mut self, line: usize) {
-        self.out.values.extend_from_slice(&self.values);
+    fn push(&mut self, line: usize) -> Result<(), DatasetError> {
+        let r = self.out.rows;
+        let width = self.row.len();
+        let (Some(l), Some(v)) = (
+            self.slot.lines.get_mut(r),
+            self.slot.values.get_mut(r * width..(r + 1) * width),
+        ) else {
+            // The lines were counted before: a row more than lines cannot happen.
+            return Err(DatasetError::Invalid {
+                context: self.file.path.display().to_string(),
+                message: format!("internal: more rows than lines in a chunk at line {line}"),
+            });
+        };
+        *l = self.slot.base + line;
+        v.copy_from_slice(&self.row);
         let text = self.file.text;
         self.out.texts.extend(
             self.texts
                 .iter()
                 .map(|&(s, e)| text[s..e].trim().to_string()),
         );
-        self.out.lines.push(line);
+        self.out.rows += 1;
+        Ok(())
     }
 
     /// The general path: the non-blank line `l` (starting at byte `at` of the text, its
@@ -401,10 +465,10 @@ impl Rows<'_, '_> {
                 ));
             }
             match self.roles[col] {
-                Role::Number(slot) => {
+                Role::Number(k) => {
                     let raw = l[start..end].trim();
                     match fast_float2::parse::<f64, _>(raw) {
-                        Ok(v) if v.is_finite() => self.values[slot] = v,
+                        Ok(v) if v.is_finite() => self.row[k] = v,
                         _ => {
                             let name = &self.file.header[col];
                             let msg = if raw.is_empty() {
@@ -419,7 +483,7 @@ impl Rows<'_, '_> {
                         }
                     }
                 }
-                Role::Text(slot) => self.texts[slot] = (at + start, at + end),
+                Role::Text(k) => self.texts[k] = (at + start, at + end),
                 Role::Skip => {}
             }
             col += 1;
