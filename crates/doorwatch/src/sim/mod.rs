@@ -43,7 +43,11 @@ mod simulator;
 mod stroke;
 
 pub use ambient::{Ambient, friction_factors};
-pub use config::*;
+pub use config::{
+    DoorDesign, EdcuConfig, FaultsConfig, LubricationFault, MotorConfig, MotorFault, NutFault,
+    ObstructionFault, RollerFault, SensorConfig, SimConfig, SolverConfig, TABLE4_NORMAL,
+    TABLE4_NUT, TABLE4_ROLLER, VariationConfig,
+};
 pub use design::{MechParams, Referred};
 pub use fault::{Class, Fault, FaultKind};
 pub use fleet::{
