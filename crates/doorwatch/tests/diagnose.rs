@@ -95,21 +95,28 @@ fn model_file_round_trips_and_refuses_other_versions() {
     }
     let text = std::fs::read_to_string(&path).unwrap();
     // The door model's own version comes first in the file (the PCA model's after).
-    let v9 = text.replacen("\"format_version\": 2", "\"format_version\": 9", 1);
+    let v9 = text.replacen("\"format_version\": 3", "\"format_version\": 9", 1);
     assert_ne!(v9, text);
     let e = DoorModel::from_json(&v9).unwrap_err().to_string();
     assert!(
         e.contains("format version 9") && e.contains("retrain"),
         "{e}"
     );
-    // A version 1 file (no fleet calibration) still reads.
-    let v1 = text.replacen("\"format_version\": 2", "\"format_version\": 1", 1);
-    let old = DoorModel::from_json(&v1).expect("version 1");
-    assert!(old.calibration().is_none());
-    assert_eq!(
-        old.diagnose_with(&ops[0], &mut s),
-        m.diagnose_with(&ops[0], &mut s)
-    );
+    // Version 1 and 2 files (no fleet calibration, no trained temperature) still read.
+    for v in [1, 2] {
+        let old = text.replacen(
+            "\"format_version\": 3",
+            &format!("\"format_version\": {v}"),
+            1,
+        );
+        assert_ne!(old, text);
+        let old = DoorModel::from_json(&old).expect("an older version");
+        assert!(old.calibration().is_none() && old.trained_temperature().is_none());
+        assert_eq!(
+            old.diagnose_with(&ops[0], &mut s),
+            m.diagnose_with(&ops[0], &mut s)
+        );
+    }
     let other = text.replacen("doorwatch-door-model", "doorwatch-pca", 1);
     let e = DoorModel::from_json(&other).unwrap_err().to_string();
     assert!(e.contains("not a doorwatch door model"), "{e}");

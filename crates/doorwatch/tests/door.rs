@@ -9,7 +9,8 @@ use doorwatch::door::{
     calibrate, calibration_row, fleet_figures,
 };
 use doorwatch::sim::{
-    Fault, FaultKind, OperationSpec, PlanOptions, SimConfig, Simulator, door_ids, operation_seed,
+    AmbientConfig, Fault, FaultKind, OperationSpec, PlanOptions, SimConfig, Simulator, door_ids,
+    friction_factors, operation_seed,
 };
 use rayon::prelude::*;
 use std::sync::OnceLock;
@@ -19,6 +20,19 @@ const KT: f64 = 0.2024;
 const STEP_S: f64 = 6.0 * 3600.0;
 
 fn rig(operations: usize, seed: u64) -> Vec<Operation> {
+    rig_with(operations, seed, "3", |_| None)
+}
+
+/// Rig operations of `doors` doors; `ambient(k)` gives operation `k` an ambient
+/// temperature, with the simulator's documented friction law applied (α and β scaled by
+/// `exp(k (T_ref − T))`, J unchanged).
+fn rig_with(
+    operations: usize,
+    seed: u64,
+    doors: &str,
+    ambient: impl Fn(usize) -> Option<f64> + Sync,
+) -> Vec<Operation> {
+    let amb = AmbientConfig::default();
     let sim = Simulator::new(SimConfig::default()).expect("sim");
     let specs = PlanOptions {
         operations,
@@ -28,7 +42,7 @@ fn rig(operations: usize, seed: u64) -> Vec<Operation> {
             ("nut".into(), 1.0),
         ],
         severity: [0.5, 1.0],
-        doors: door_ids("3", "R-D").expect("doors"),
+        doors: door_ids(doors, "R-D").expect("doors"),
         seed,
         ..PlanOptions::default()
     }
@@ -38,10 +52,17 @@ fn rig(operations: usize, seed: u64) -> Vec<Operation> {
         .par_iter()
         .enumerate()
         .map(|(k, s)| {
-            let (mut op, _, ans) = sim
-                .simulate_operation(s, operation_seed(seed, k as u64))
+            let t = ambient(k);
+            let [fa, fb] = t.map_or([1.0; 2], |t| friction_factors(&amb, t));
+            let (mut op, _, ans, _) = sim
+                .simulate_operation_scaled(
+                    s,
+                    operation_seed(seed, k as u64),
+                    &[1.0, fa, fb, 1.0, fa, fb],
+                )
                 .expect("simulate");
             op.label = Some(ans.label);
+            op.ambient_c = t;
             op
         })
         .collect()
@@ -123,9 +144,15 @@ fn history() -> &'static Vec<Vec<(Operation, f64, f64)>> {
 
 fn calibrated() -> DoorModel {
     let m = model();
+    calibrate(m, &commissioning(m), "test fleet").expect("calibrate")
+}
+
+/// The history's doors' commissioning operations as rows of a calibration, without
+/// temperatures.
+fn commissioning(m: &DoorModel) -> Vec<DoorSeries> {
     let n = HistoryConfig::default().commissioning_ops;
     let mut s = Scratch::new();
-    let series: Vec<DoorSeries> = history()
+    history()
         .iter()
         .map(|door| DoorSeries {
             door_id: door[0].0.door_id.clone(),
@@ -135,8 +162,7 @@ fn calibrated() -> DoorModel {
                 .filter_map(|(op, _, _)| calibration_row(m, op, &mut s).ok().map(|z| (None, z)))
                 .collect(),
         })
-        .collect();
-    calibrate(m, &series, "test fleet").expect("calibrate")
+        .collect()
 }
 
 struct Run {
@@ -331,4 +357,47 @@ fn calibrated_model_file_round_trips() {
     let c = m.calibration().expect("calibration");
     assert_eq!(c.doors + c.excluded.len(), 6);
     assert!(c.temperature.is_none());
+}
+
+#[test]
+fn train_fits_the_temperature_law_of_its_training_set() {
+    // One rig door at temperatures on a grid over −10 … 30 °C (not in the operations'
+    // order), rounded as a manifest has them.
+    let ops = rig_with(96, 302, "1", |k| {
+        Some((10.0 * (-10.0 + 40.0 * ((k * 37) % 96) as f64 / 96.0)).round() / 10.0)
+    });
+    let amb = AmbientConfig::default();
+    let mut cfg = TrainConfig::default();
+    cfg.estimate.torque_constant = KT;
+    let m = cfg.fit(&ops).expect("training");
+    let t = m.trained_temperature().expect("a temperature model");
+    assert_eq!(t.doors, 1);
+    assert!(t.operations >= 60, "{t:?}");
+    // d ln α / dT = −alpha_per_c, d ln β / dT = −beta_per_c, d ln J / dT = 0: within
+    // four standard errors (plus 10 % of the law for the estimator's own bias).
+    let truth = [0.0, -amb.alpha_per_c, -amb.beta_per_c];
+    for k in 0..6 {
+        let want = truth[k % 3];
+        assert!(
+            (t.coef[k] - want).abs() <= 4.0 * t.se[k] + 0.1 * want.abs(),
+            "parameter {k}: {} ± {} against {want}",
+            t.coef[k],
+            t.se[k]
+        );
+        assert!(t.se[k] > 0.0 && t.se[k] < 0.2 * amb.alpha_per_c, "{t:?}");
+    }
+    // Kept in the model file, and the one the per-door path compensates with.
+    let back = DoorModel::from_json(&m.to_json()).expect("read back");
+    assert_eq!(back.trained_temperature(), Some(t));
+    assert_eq!(back.temperature(), Some(t));
+    // A calibration from a history without temperatures keeps the trained law; the rig
+    // model (no ambient_c) has none, and its file says nothing of temperature.
+    assert!(model().trained_temperature().is_none());
+    assert!(!model().to_json().contains("\"temperature\""));
+    let c = calibrate(&m, &commissioning(&m), "test").expect("calibrate");
+    assert_eq!(
+        c.calibration().and_then(|c| c.temperature.as_ref()),
+        Some(t)
+    );
+    assert_eq!(c.temperature(), Some(t));
 }

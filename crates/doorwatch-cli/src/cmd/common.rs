@@ -256,6 +256,12 @@ pub(crate) fn print_model_summary(model: &DoorModel, out: &std::path::Path) {
             )
         }
     );
+    if let Some(t) = model.trained_temperature() {
+        println!(
+            "{}",
+            super::history::temperature_text(t).trim_start_matches('\n')
+        );
+    }
     let pca = model.pca();
     let lim = pca.limits();
     println!(

@@ -144,9 +144,26 @@ pub fn calibrated(
     Ok(c.model)
 }
 
+/// The lines of a temperature model: its data and each coefficient ± its standard error.
+pub fn temperature_text(t: &doorwatch::diagnose::TemperatureModel) -> String {
+    use doorwatch::diagnose::OperationParams;
+    let mut s = format!(
+        "\n  temperature ({} operations, {:.1} … {:.1} °C), d ln x / dT per °C ± standard error:",
+        t.operations, t.range_c[0], t.range_c[1]
+    );
+    for k in 0..6 {
+        s.push_str(&format!(
+            "\n    {:<8} {:+.5} ± {:.5}",
+            OperationParams::NAMES[k],
+            t.coef[k],
+            t.se[k]
+        ));
+    }
+    s
+}
+
 /// A readable summary of a calibration.
 pub fn calibration_text(c: &doorwatch::diagnose::FleetCalibration) -> String {
-    use doorwatch::diagnose::OperationParams;
     let mut s = format!(
         "calibration: {} doors, {} operations{}",
         c.doors,
@@ -162,27 +179,14 @@ pub fn calibration_text(c: &doorwatch::diagnose::FleetCalibration) -> String {
         }
     );
     match &c.temperature {
-        Some(t) => {
-            s.push_str(&format!(
-                "\n  temperature ({} operations, {:.1} … {:.1} °C), d ln x / dT per °C ± standard error:",
-                t.operations, t.range_c[0], t.range_c[1]
-            ));
-            for k in 0..6 {
-                s.push_str(&format!(
-                    "\n    {:<8} {:+.5} ± {:.5}",
-                    OperationParams::NAMES[k],
-                    t.coef[k],
-                    t.se[k]
-                ));
-            }
-        }
+        Some(t) => s.push_str(&temperature_text(t)),
         None => s.push_str("\n  temperature: none (no ambient_c): slow re-baselining only"),
     }
     s.push_str("\n  spread, sd of log parameters, between doors / within a door:");
     for k in 0..6 {
         s.push_str(&format!(
             "\n    {:<8} {:.4} / {:.4}",
-            OperationParams::NAMES[k],
+            doorwatch::diagnose::OperationParams::NAMES[k],
             c.between_cov[k * 7].sqrt(),
             c.within_cov[k * 7].sqrt()
         ));

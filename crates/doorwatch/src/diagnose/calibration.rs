@@ -154,8 +154,21 @@ fn to_vec(m: &M6) -> Vec<f64> {
         .collect()
 }
 
-/// The pooled within-door temperature fit, or `None` when the data cannot give one.
-fn fit_temperature(series: &[DoorSeries]) -> Option<TemperatureModel> {
+/// The pooled within-door temperature fit (step 1 of the [module docs](self)) from the
+/// operations of at least `min_doors` doors that carry `ambient_c`, or `None` when the
+/// data cannot give one (fewer than [`MIN_TEMPERATURE_OPERATIONS`] such operations, no
+/// temperature spread within a door, a non-finite value). `doorwatch train` fits it on
+/// its healthy training operations (one rig door is enough: `min_doors = 1`), the fleet
+/// calibration on the doors' commissioning operations (`min_doors = 2`).
+pub fn fit_temperature(series: &[DoorSeries], min_doors: usize) -> Option<TemperatureModel> {
+    if series
+        .iter()
+        .flat_map(|s| s.rows.iter())
+        .any(|(t, z)| t.is_some_and(|t| !t.is_finite()) || z.iter().any(|v| !v.is_finite()))
+    {
+        return None;
+    }
+    let min_doors = min_doors.max(1);
     let fit = |keep: &dyn Fn(usize, usize) -> bool| {
         let mut sxx = 0.0;
         let mut sxy = [0.0; 6];
@@ -216,7 +229,7 @@ fn fit_temperature(series: &[DoorSeries]) -> Option<TemperatureModel> {
     };
     let all = |_: usize, _: usize| true;
     let (sxx, sxy, n, doors, _, groups) = fit(&all);
-    if n < MIN_TEMPERATURE_OPERATIONS || doors < 2 || sxx <= 0.0 || n <= doors + 1 {
+    if n < MIN_TEMPERATURE_OPERATIONS || doors < min_doors || sxx <= 0.0 || n <= doors + 1 {
         return None;
     }
     let coef: [f64; 6] = std::array::from_fn(|k| sxy[k] / sxx);
@@ -230,7 +243,7 @@ fn fit_temperature(series: &[DoorSeries]) -> Option<TemperatureModel> {
         .collect();
     let keep = |d: usize, i: usize| !outliers.contains(&(d, i));
     let (sxx, sxy, n, doors, range, groups) = fit(&keep);
-    if n < MIN_TEMPERATURE_OPERATIONS || doors < 2 || sxx <= 0.0 || n <= doors + 1 {
+    if n < MIN_TEMPERATURE_OPERATIONS || doors < min_doors || sxx <= 0.0 || n <= doors + 1 {
         return None;
     }
     let coef: [f64; 6] = std::array::from_fn(|k| sxy[k] / sxx);
@@ -249,11 +262,15 @@ fn fit_temperature(series: &[DoorSeries]) -> Option<TemperatureModel> {
 
 /// Fits a [`FleetCalibration`] from the doors' commissioning operations (see the
 /// [module docs](self)). `pca` are the PCA settings of the monitoring detector (the door
-/// model's). Needs at least 3 doors with at least 3 operations each.
+/// model's). `trained`: the temperature model `doorwatch train` fitted, if any — used
+/// (and kept) when the history cannot give a temperature fit of its own, which wins
+/// when it can (it is the fleet's, the training set's is the rig's). Needs at least 3
+/// doors with at least 3 operations each.
 pub fn fit_calibration(
     series: &[DoorSeries],
     pca: &PcaConfig,
     source: &str,
+    trained: Option<&TemperatureModel>,
 ) -> Result<FleetCalibration, DiagnoseError> {
     let usable: Vec<&DoorSeries> = series.iter().filter(|s| s.rows.len() >= 3).collect();
     if usable.len() < 3 {
@@ -270,7 +287,7 @@ pub fn fit_calibration(
         return Err(calib_err("a log ratio is not finite"));
     }
     let owned: Vec<DoorSeries> = usable.iter().map(|s| (*s).clone()).collect();
-    let temperature = fit_temperature(&owned);
+    let temperature = fit_temperature(&owned, 2).or_else(|| trained.cloned());
     let comp = |t: Option<f64>, z: &[f64; 6]| -> V6 {
         let sh = temperature.as_ref().map_or([0.0; 6], |m| m.shift(t));
         V6::from_fn(|k, _| z[k] - sh[k])
@@ -434,7 +451,7 @@ mod tests {
     fn recovers_temperature_and_spreads() {
         let coef = [0.0, -0.011, -0.002, 0.0, -0.011, -0.002];
         let s = fleet(3, 24, 20, coef);
-        let c = fit_calibration(&s, &PcaConfig::default(), "test").expect("fit");
+        let c = fit_calibration(&s, &PcaConfig::default(), "test", None).expect("fit");
         let t = c.temperature.as_ref().expect("temperature");
         for (k, want) in coef.iter().enumerate() {
             let (got, se) = (t.coef[k], t.se[k]);
@@ -461,14 +478,14 @@ mod tests {
         for r in &mut s[4].rows {
             r.1[1] += 2.0;
         }
-        let c = fit_calibration(&s, &PcaConfig::default(), "test").expect("fit");
+        let c = fit_calibration(&s, &PcaConfig::default(), "test", None).expect("fit");
         assert_eq!(c.doors, 11, "{:?}", c.excluded);
         assert!(c.excluded[0].starts_with("D4"));
-        let err = fit_calibration(&s[..2], &PcaConfig::default(), "x").expect_err("2 doors");
+        let err = fit_calibration(&s[..2], &PcaConfig::default(), "x", None).expect_err("2 doors");
         assert!(err.to_string().contains("at least 3 doors"), "{err}");
         let mut bad = s.clone();
         bad[0].rows[0].1[0] = f64::NAN;
-        assert!(fit_calibration(&bad, &PcaConfig::default(), "x").is_err());
+        assert!(fit_calibration(&bad, &PcaConfig::default(), "x", None).is_err());
     }
 
     #[test]
@@ -479,7 +496,7 @@ mod tests {
                 r.0 = None;
             }
         }
-        let c = fit_calibration(&s, &PcaConfig::default(), "test").expect("fit");
+        let c = fit_calibration(&s, &PcaConfig::default(), "test", None).expect("fit");
         assert!(c.temperature.is_none());
     }
 }

@@ -60,7 +60,9 @@ mod train;
 
 pub use crate::detect::Limits;
 pub use crate::estimate::{OperationParams, StrokeParams};
-pub use calibration::{DoorSeries, FleetCalibration, TemperatureModel, fit_calibration};
+pub use calibration::{
+    DoorSeries, FleetCalibration, TemperatureModel, fit_calibration, fit_temperature,
+};
 pub use classifier::{CentroidModel, ClassDecision, ClassModel, SignatureClassifier};
 pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,

@@ -1,7 +1,7 @@
 //! The trained door model: [`TrainConfig::fit`] (in `train.rs`) → [`DoorModel`] →
 //! [`Diagnosis`].
 
-use super::calibration::FleetCalibration;
+use super::calibration::{FleetCalibration, TemperatureModel};
 use super::classifier::{CentroidModel, ClassifierScratch, SignatureClassifier};
 use super::config::{Method, PaperStrokes, TrainConfig};
 use super::reference::{Lookup, Reference};
@@ -18,8 +18,9 @@ use std::path::Path;
 /// The `format` field of a door-model file.
 pub const FORMAT: &str = "doorwatch-door-model";
 /// The model-file version this build writes. Version 2 added the optional fleet
-/// calibration; version 1 files (without it) are read as they are.
-pub const FORMAT_VERSION: u32 = 2;
+/// calibration, version 3 the optional temperature model of the training set; files of
+/// versions 1 and 2 (without them) are read as they are.
+pub const FORMAT_VERSION: u32 = 3;
 /// The oldest model-file version this build reads.
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
@@ -89,6 +90,10 @@ pub(super) struct ModelFile {
     /// spreads (`doorwatch calibrate`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) calibration: Option<FleetCalibration>,
+    /// How the parameters move with the ambient temperature, fitted by `doorwatch
+    /// train` on healthy training operations with `ambient_c` (format version 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) temperature: Option<TemperatureModel>,
 }
 
 /// The class one identification method gives a detected fault.
@@ -408,6 +413,21 @@ impl DoorModel {
     /// Sets (or clears) the fleet calibration.
     pub fn set_calibration(&mut self, c: Option<FleetCalibration>) {
         self.file.calibration = c;
+    }
+
+    /// The temperature model `doorwatch train` fitted on the training set's healthy
+    /// operations, when they carried `ambient_c` (see
+    /// [`fit_temperature`](super::calibration::fit_temperature)).
+    pub fn trained_temperature(&self) -> Option<&TemperatureModel> {
+        self.file.temperature.as_ref()
+    }
+
+    /// The temperature model the per-door path compensates with: the fleet
+    /// calibration's when it has one, else the training set's.
+    pub fn temperature(&self) -> Option<&TemperatureModel> {
+        self.calibration()
+            .and_then(|c| c.temperature.as_ref())
+            .or(self.trained_temperature())
     }
 
     /// The healthy reference parameters at an open/close setting (the fleet's).

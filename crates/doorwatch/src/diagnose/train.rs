@@ -1,6 +1,9 @@
 //! Training ([`TrainConfig::fit`]): one function per stage of the [module docs](super) —
 //! estimation, the healthy reference, the offsets, PCA, and each identification method.
 
+use super::calibration::{
+    DoorSeries, MIN_TEMPERATURE_OPERATIONS, TemperatureModel, fit_temperature,
+};
 use super::classifier::{CentroidModel, Row, SignatureClassifier};
 use super::config::{PaperStrokes, TrainConfig};
 use super::model::{
@@ -93,6 +96,7 @@ impl TrainConfig {
             .map(|p| p.3)
             .collect();
         let pca = fit_pca(&tools.config, &hoff, &mut summary)?;
+        let temperature = fit_training_temperature(ops, &prepared, &mut summary);
         let classes = trained_classes(&tools.config, &mut summary);
         let trained = |l: &str| classes.iter().skip(1).any(|c| c == l);
         let signature = fit_signature(
@@ -119,6 +123,7 @@ impl TrainConfig {
             paper,
             training: summary,
             calibration: None,
+            temperature,
         };
         DoorModel::from_file(file, None)
     }
@@ -273,6 +278,48 @@ fn offsets<'a>(reference: &Reference, ops: &[Operation], good: &[Good<'a>]) -> V
             (*k, *l, lk, reference.offsets(lk, &e.params().to_array()))
         })
         .collect()
+}
+
+/// Stage 4b: how the healthy parameters move with the ambient temperature, when the
+/// healthy training operations carry `ambient_c`: the pooled within-door slope of the
+/// log ratio `ln(1 + offset)` on `ambient_c` ([`fit_temperature`], one door is enough).
+/// The reference and the PCA are not compensated: the rig's Table 7 stands as trained.
+/// A training set with temperatures that cannot give a fit gets a note saying why.
+fn fit_training_temperature(
+    ops: &[Operation],
+    prepared: &[Prepared<'_>],
+    summary: &mut TrainingSummary,
+) -> Option<TemperatureModel> {
+    let mut doors: Vec<DoorSeries> = Vec::new();
+    let mut with_t = 0usize;
+    for (k, label, _, off) in prepared {
+        if *label != NORMAL {
+            continue;
+        }
+        let op = &ops[*k];
+        with_t += usize::from(op.ambient_c.is_some());
+        let z: [f64; 6] = std::array::from_fn(|j| off[j].ln_1p());
+        let row = (op.ambient_c, z);
+        match doors.iter_mut().find(|d| d.door_id == op.door_id) {
+            Some(d) => d.rows.push(row),
+            None => doors.push(DoorSeries {
+                door_id: op.door_id.clone(),
+                rows: vec![row],
+            }),
+        }
+    }
+    if with_t == 0 {
+        return None;
+    }
+    let t = fit_temperature(&doors, 1);
+    if t.is_none() {
+        summary.notes.push(format!(
+            "temperature: {with_t} healthy operation(s) carry ambient_c, too few (at least \
+             {MIN_TEMPERATURE_OPERATIONS}) or without a spread of temperature within a door: \
+             no temperature model"
+        ));
+    }
+    t
 }
 
 /// Stage 4: PCA detection on the healthy offsets. When the cumulative-variance rule asks

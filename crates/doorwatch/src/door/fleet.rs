@@ -121,7 +121,7 @@ impl<'m> Fleet<'m> {
         }
         Ok(Fleet {
             model,
-            temperature: cal.and_then(|c| c.temperature.clone()),
+            temperature: model.temperature().cloned(),
             between_mean,
             accept_sd,
             accept_limit: between_quantile(doors, 1.0 - cfg.accept_alpha),

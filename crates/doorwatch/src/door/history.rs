@@ -122,7 +122,12 @@ pub fn calibrate(
     series: &[DoorSeries],
     source: &str,
 ) -> Result<DoorModel, DiagnoseError> {
-    let cal = fit_calibration(series, &model.config().pca, source)?;
+    let cal = fit_calibration(
+        series,
+        &model.config().pca,
+        source,
+        model.trained_temperature(),
+    )?;
     let mut m = model.clone();
     m.set_calibration(Some(cal));
     Ok(m)
