@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use doorwatch_server::auth::{DoorPattern, Scopes};
-use doorwatch_server::store::Tokens;
+use doorwatch_server::store::{DbTarget, Tokens};
 use std::path::PathBuf;
 
 const LONG_HELP: &str = "\
@@ -37,13 +37,22 @@ pub enum Command {
     Revoke(RevokeArgs),
 }
 
+/// The history the tokens live in, as `serve` names it.
+#[derive(Debug, clap::Args)]
+pub struct DbArgs {
+    /// The service's history: a SQLite file (created if missing) or a postgres:// URL.
+    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
+    pub db: PathBuf,
+    /// The PostgreSQL password: the first line of this file (else PGPASSWORD).
+    #[arg(long, value_name = "FILE")]
+    pub db_password_file: Option<PathBuf>,
+}
+
 /// Arguments of `token create`.
 #[derive(Debug, clap::Args)]
 pub struct CreateArgs {
-    /// The service's history: a SQLite file (created if missing) or a postgres:// URL
-    /// (password from PGPASSWORD).
-    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
-    pub db: PathBuf,
+    #[command(flatten)]
+    pub db: DbArgs,
     /// A name for the token, logged with every use (letters, digits, `-_.:`).
     #[arg(long, value_name = "NAME")]
     pub name: String,
@@ -58,9 +67,8 @@ pub struct CreateArgs {
 /// Arguments of `token list`.
 #[derive(Debug, clap::Args)]
 pub struct ListArgs {
-    /// The service's history: a SQLite file or a postgres:// URL (PGPASSWORD).
-    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
-    pub db: PathBuf,
+    #[command(flatten)]
+    pub db: DbArgs,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -69,9 +77,8 @@ pub struct ListArgs {
 /// Arguments of `token revoke`.
 #[derive(Debug, clap::Args)]
 pub struct RevokeArgs {
-    /// The service's history: a SQLite file or a postgres:// URL (PGPASSWORD).
-    #[arg(long, value_name = "FILE|URL", default_value = "doorwatch.sqlite")]
-    pub db: PathBuf,
+    #[command(flatten)]
+    pub db: DbArgs,
     /// The token's name or id.
     #[arg(value_name = "NAME_OR_ID")]
     pub token: String,
@@ -131,8 +138,9 @@ pub fn run(cmd: Command) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn open(db: &std::path::Path) -> anyhow::Result<Tokens> {
-    Tokens::open(db).with_context(|| format!("opening the history {}", db.display()))
+fn open(a: &DbArgs) -> anyhow::Result<Tokens> {
+    let target = DbTarget::parse(&a.db, a.db_password_file.as_deref())?;
+    Tokens::open_db(&target).with_context(|| format!("opening the history {}", a.db.display()))
 }
 
 /// The token a client sends: the first line of `file`, else `DOORWATCH_TOKEN`, else none.

@@ -113,6 +113,57 @@ impl Drop for Serve {
     }
 }
 
+/// `token` takes the PostgreSQL password from `--db-password-file` as `serve` does: the
+/// file is read (and bounded) before any connection, and its problems are named.
+#[test]
+fn token_reads_the_database_password_file() {
+    let dir = TempDir::new("token-pw");
+    let url = "postgres://doorwatch@127.0.0.1:1/doorwatch";
+    let missing = dir.join("missing.txt");
+    doorwatch([
+        "token",
+        "list",
+        "--db",
+        url,
+        "--db-password-file",
+        missing.to_str().expect("p"),
+    ])
+    .failure()
+    .stderr_has("password file")
+    .stderr_has("missing.txt");
+    let long = dir.join("long.txt");
+    std::fs::write(&long, "x".repeat(100_000)).expect("write");
+    doorwatch([
+        "token",
+        "revoke",
+        "--db",
+        url,
+        "--db-password-file",
+        long.to_str().expect("p"),
+        "t",
+    ])
+    .failure()
+    .stderr_has("longer than");
+    // A readable password gets as far as connecting (nothing listens on port 1).
+    let ok = dir.join("pw.txt");
+    std::fs::write(&ok, "secret\n").expect("write");
+    let out = doorwatch([
+        "token",
+        "create",
+        "--db",
+        url,
+        "--db-password-file",
+        ok.to_str().expect("p"),
+        "--name",
+        "n",
+        "--scope",
+        "read",
+    ])
+    .failure();
+    assert!(!out.stderr().contains("password file"), "{}", out.stderr());
+    assert!(!out.stderr().contains("secret"), "{}", out.stderr());
+}
+
 /// `token create` prints a token once; `serve` then refuses requests without it,
 /// `replay --token-file` writes with it, `token list` shows it without its secret, and
 /// `token revoke` stops it; `serve --no-auth` is refused off loopback.
