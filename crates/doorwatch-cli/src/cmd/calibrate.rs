@@ -91,6 +91,15 @@ fn from_db(
     db: &std::path::Path,
     n: usize,
 ) -> anyhow::Result<doorwatch::door::Calibrated> {
+    if let doorwatch_server::store::DbTarget::Postgres(t) =
+        doorwatch_server::store::DbTarget::parse(db, None)?
+    {
+        anyhow::bail!(
+            "--db {}: calibrate reads a SQLite history only (not yet PostgreSQL); calibrate \
+             from a dataset folder of the history instead",
+            t.shown()
+        );
+    }
     let series = doorwatch_server::store::export::door_series(db, model, n)
         .with_context(|| format!("reading {}", db.display()))?;
     if series.iter().all(|s| s.rows.is_empty()) {

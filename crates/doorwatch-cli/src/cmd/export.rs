@@ -3,7 +3,8 @@
 
 use anyhow::Context;
 use doorwatch::dataset::{DatasetWriter, JsonlWriter};
-use doorwatch_server::store::export::{LabelledQuery, labelled};
+use doorwatch_server::store::DbTarget;
+use doorwatch_server::store::export::{LabelledQuery, labelled_at};
 use std::path::PathBuf;
 
 const LONG_HELP: &str = "\
@@ -28,9 +29,13 @@ The same set is served at GET /api/v1/export/labelled (JSON Lines).";
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = LONG_HELP)]
 pub struct Args {
-    /// The service's SQLite history (read only; the service may be running).
-    #[arg(long, value_name = "FILE")]
+    /// The service's history: a SQLite file (read only; the service may be running) or a
+    /// postgres:// URL.
+    #[arg(long, value_name = "FILE|URL")]
     pub db: PathBuf,
+    /// The PostgreSQL password: the first line of this file (else PGPASSWORD).
+    #[arg(long, value_name = "FILE")]
+    pub db_password_file: Option<PathBuf>,
     /// Where to write the dataset: a new folder, or a `.jsonl` file.
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
@@ -55,7 +60,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         healthy_per_alarm: args.healthy,
         limit: usize::MAX,
     };
-    let set = labelled(&args.db, &q).with_context(|| format!("reading {}", args.db.display()))?;
+    let target = DbTarget::parse(&args.db, args.db_password_file.as_deref())?;
+    let set = labelled_at(&target, &q).with_context(|| format!("reading {}", args.db.display()))?;
     let jsonl = args
         .out
         .extension()

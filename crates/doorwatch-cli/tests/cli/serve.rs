@@ -113,7 +113,7 @@ impl Drop for Serve {
     }
 }
 
-/// `token` takes the PostgreSQL password from `--db-password-file` as `serve` does: the
+/// `token` and `export` take the PostgreSQL password from `--db-password-file` as `serve` does: the
 /// file is read (and bounded) before any connection, and its problems are named.
 #[test]
 fn token_reads_the_database_password_file() {
@@ -144,6 +144,18 @@ fn token_reads_the_database_password_file() {
     ])
     .failure()
     .stderr_has("longer than");
+    // `export` takes a PostgreSQL history the same way.
+    doorwatch([
+        "export",
+        "--db",
+        url,
+        "--db-password-file",
+        missing.to_str().expect("p"),
+        "--out",
+        dir.join("x.jsonl").to_str().expect("p"),
+    ])
+    .failure()
+    .stderr_has("missing.txt");
     // A readable password gets as far as connecting (nothing listens on port 1).
     let ok = dir.join("pw.txt");
     std::fs::write(&ok, "secret\n").expect("write");

@@ -218,6 +218,16 @@ pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> 
     labelled_from(&c, path, q)
 }
 
+/// Reads the labelled set from the history `target` names: a SQLite file (read-only, as
+/// [`labelled`]) or a PostgreSQL database (the same query on its tables).
+pub fn labelled_at(target: &super::DbTarget, q: &LabelledQuery) -> Result<Labelled, StoreError> {
+    use super::Reads as _;
+    match target {
+        super::DbTarget::Sqlite(path) => labelled(path, q),
+        super::DbTarget::Postgres(t) => super::pg::queries::PgReads::new((**t).clone()).labelled(q),
+    }
+}
+
 impl SqliteReads {
     /// The labelled set (see [`labelled_from`]).
     pub fn labelled(&self, q: &LabelledQuery) -> Result<Labelled, StoreError> {
