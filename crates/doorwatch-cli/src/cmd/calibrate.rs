@@ -27,7 +27,10 @@ From a service's history instead (the stored parameters suffice; no samples need
 then serve with the calibrated model — door references survive the restart:
 
   doorwatch calibrate --db doorwatch.sqlite --model model.json --out model-fleet.json
-  doorwatch serve --model model-fleet.json --db doorwatch.sqlite";
+  doorwatch serve --model model-fleet.json --db doorwatch.sqlite
+
+A PostgreSQL history is read the same way (--db postgres://…, the password from \
+--db-password-file or PGPASSWORD).";
 
 /// Arguments of `doorwatch calibrate`.
 #[derive(Debug, clap::Args)]
@@ -36,9 +39,13 @@ pub struct Args {
     /// A history: a dataset folder whose operations carry started_at.
     #[arg(required_unless_present = "db", conflicts_with = "db")]
     pub history: Option<PathBuf>,
-    /// A service's SQLite history instead of a dataset folder.
-    #[arg(long, value_name = "FILE")]
+    /// A service's history instead of a dataset folder: a SQLite file (read only) or a
+    /// postgres:// URL.
+    #[arg(long, value_name = "FILE|URL")]
     pub db: Option<PathBuf>,
+    /// The PostgreSQL password: the first line of this file (else PGPASSWORD).
+    #[arg(long, value_name = "FILE", requires = "db")]
+    pub db_password_file: Option<PathBuf>,
     /// The trained model.
     #[arg(long)]
     pub model: PathBuf,
@@ -67,7 +74,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 calibrate_source(&model, &source, &opts, args.commissioning_ops)
                     .with_context(|| format!("calibrating from {}", history.display()))?
             }
-            (None, Some(db)) => from_db(&model, db, args.commissioning_ops)?,
+            (None, Some(db)) => from_db(
+                &model,
+                db,
+                args.db_password_file.as_deref(),
+                args.commissioning_ops,
+            )?,
             (None, None) => anyhow::bail!("give a history folder or --db FILE"),
         };
         if let Some(cal) = c.model.calibration() {
@@ -89,18 +101,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn from_db(
     model: &doorwatch::diagnose::DoorModel,
     db: &std::path::Path,
+    password_file: Option<&std::path::Path>,
     n: usize,
 ) -> anyhow::Result<doorwatch::door::Calibrated> {
-    if let doorwatch_server::store::DbTarget::Postgres(t) =
-        doorwatch_server::store::DbTarget::parse(db, None)?
-    {
-        anyhow::bail!(
-            "--db {}: calibrate reads a SQLite history only (not yet PostgreSQL); calibrate \
-             from a dataset folder of the history instead",
-            t.shown()
-        );
-    }
-    let series = doorwatch_server::store::export::door_series(db, model, n)
+    let target = doorwatch_server::store::DbTarget::parse(db, password_file)?;
+    let series = doorwatch_server::store::export::door_series(&target, model, n)
         .with_context(|| format!("reading {}", db.display()))?;
     if series.iter().all(|s| s.rows.is_empty()) {
         anyhow::bail!("{}: no stored operation has parameters", db.display());
@@ -117,6 +122,7 @@ fn from_db(
 fn from_db(
     _: &doorwatch::diagnose::DoorModel,
     _: &std::path::Path,
+    _: Option<&std::path::Path>,
     _: usize,
 ) -> anyhow::Result<doorwatch::door::Calibrated> {
     anyhow::bail!("--db needs doorwatch built with the `server` feature")

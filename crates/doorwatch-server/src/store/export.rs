@@ -241,15 +241,52 @@ impl SqliteReads {
     }
 }
 
+/// One stored operation as a calibration sees it: setting, ambient temperature and the
+/// six parameters (Table 2 order).
+pub type DoorRow = (f64, Option<f64>, [f64; 6]);
+
 /// Every door's first `n` stored operations with parameters, in start order (receive
-/// order when unknown), as the rows of a fleet calibration: log ratios of the stored
-/// parameters to `model`'s reference at their setting, with their ambient temperature
-/// (`doorwatch calibrate --db`). Needs no samples: the stored parameters suffice.
+/// order when unknown), doors by id: the raw rows of [`door_series`], from a SQLite file
+/// (read-only) or a PostgreSQL database.
+pub fn door_rows_at(
+    target: &super::DbTarget,
+    n: usize,
+) -> Result<Vec<(String, Vec<DoorRow>)>, StoreError> {
+    match target {
+        super::DbTarget::Sqlite(path) => door_rows(path, n),
+        super::DbTarget::Postgres(t) => {
+            super::pg::queries::PgReads::new((**t).clone()).door_rows(n)
+        }
+    }
+}
+
+/// Every door's first `n` stored operations with parameters, as the rows of a fleet
+/// calibration: log ratios of the stored parameters to `model`'s reference at their
+/// setting, with their ambient temperature (`doorwatch calibrate --db`). Needs no
+/// samples: the stored parameters suffice.
 pub fn door_series(
-    path: &Path,
+    target: &super::DbTarget,
     model: &doorwatch::diagnose::DoorModel,
     n: usize,
 ) -> Result<Vec<doorwatch::diagnose::DoorSeries>, StoreError> {
+    Ok(door_rows_at(target, n)?
+        .into_iter()
+        .map(|(door_id, rows)| {
+            let rows = rows
+                .into_iter()
+                .filter_map(|(profile, t, x)| {
+                    let r = model.reference_params(profile);
+                    let z: [f64; 6] = std::array::from_fn(|k| (x[k] / r[k]).ln());
+                    z.iter().all(|v| v.is_finite()).then_some((t, z))
+                })
+                .collect();
+            doorwatch::diagnose::DoorSeries { door_id, rows }
+        })
+        .collect())
+}
+
+/// [`door_rows_at`] of a SQLite file.
+fn door_rows(path: &Path, n: usize) -> Result<Vec<(String, Vec<DoorRow>)>, StoreError> {
     let e = sql(path);
     let (c, version) = open_read_only(path)?;
     let order = if version >= 2 {
@@ -274,7 +311,7 @@ pub fn door_series(
         .map_err(&e)?;
     let mut out = Vec::with_capacity(doors.len());
     for door_id in doors {
-        let rows: Vec<(f64, Option<f64>, [f64; 6])> = st
+        let rows: Vec<DoorRow> = st
             .query_map(
                 params![door_id, i64::try_from(n).unwrap_or(i64::MAX)],
                 |r| {
@@ -295,15 +332,7 @@ pub fn door_series(
             .map_err(&e)?
             .collect::<rusqlite::Result<_>>()
             .map_err(&e)?;
-        let rows = rows
-            .into_iter()
-            .filter_map(|(profile, t, x)| {
-                let r = model.reference_params(profile);
-                let z: [f64; 6] = std::array::from_fn(|k| (x[k] / r[k]).ln());
-                z.iter().all(|v| v.is_finite()).then_some((t, z))
-            })
-            .collect();
-        out.push(doorwatch::diagnose::DoorSeries { door_id, rows });
+        out.push((door_id, rows));
     }
     Ok(out)
 }

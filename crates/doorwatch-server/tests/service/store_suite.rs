@@ -12,9 +12,11 @@ use doorwatch::door::Estimated;
 use doorwatch::door::alarm::AlarmAction;
 use doorwatch_server::auth::{Scope, Scopes};
 use doorwatch_server::fake::FakeDiagnoser;
+use doorwatch_server::store::export::{door_rows_at, labelled_at};
 use doorwatch_server::store::prune::Prune;
 use doorwatch_server::store::{
-    AlarmQuery, Judgement, NewEvent, NewRejected, Origin, PerDoor, Reply, Store, StoreError, Tokens,
+    AlarmQuery, DbTarget, Judgement, NewEvent, NewRejected, Origin, PerDoor, Reply, Store,
+    StoreError, Tokens,
 };
 use serde_json::Value;
 use std::path::PathBuf;
@@ -260,6 +262,21 @@ fn door_state_alarms_and_events(b: Backend) -> Value {
     let labelled = store.labelled(&Default::default()).expect("labelled");
     assert_eq!(labelled.alarms, 1);
     assert!(!labelled.operations.is_empty());
+    // What `export --db` and `calibrate --db` read, through the history's --db.
+    let target = DbTarget::parse(&db, None).expect("target");
+    let exported = labelled_at(&target, &Default::default()).expect("labelled_at");
+    assert_eq!(
+        (exported.alarms, exported.operations.len()),
+        (labelled.alarms, labelled.operations.len())
+    );
+    let rows = door_rows_at(&target, 4).expect("door rows");
+    assert_eq!(
+        rows.iter().map(|(d, _)| d.as_str()).collect::<Vec<_>>(),
+        DOORS.to_vec()
+    );
+    assert!(rows.iter().all(|(_, r)| r.len() == 4), "{rows:?}");
+    let mut d = d;
+    d["door_rows"] = serde_json::to_value(&rows).expect("json");
     d
 }
 

@@ -43,6 +43,50 @@ impl PgReads {
         }
     }
 
+    /// Every door's first `n` stored operations with parameters (see
+    /// [`crate::store::export::door_rows_at`], whose SQLite twin this is).
+    pub(crate) fn door_rows(
+        &self,
+        n: usize,
+    ) -> Result<Vec<(String, Vec<crate::store::export::DoorRow>)>, StoreError> {
+        let e = pg(&self.db);
+        let limit = i64::try_from(n).unwrap_or(i64::MAX);
+        self.read(|c| {
+            let doors: Vec<String> = c
+                .query("SELECT door_id FROM doors ORDER BY door_id", &[])
+                .map_err(&e)?
+                .iter()
+                .map(|r| r.try_get(0))
+                .collect::<Result<_, _>>()
+                .map_err(&e)?;
+            let st = c
+                .prepare(
+                    "SELECT profile_s, ambient_c, j_c, alpha_c, beta_c, j_o, alpha_o, beta_o
+                     FROM operations WHERE door_id = $1 AND j_c IS NOT NULL
+                     ORDER BY coalesce(started_ms, received_ms), seq LIMIT $2",
+                )
+                .map_err(&e)?;
+            let mut out = Vec::with_capacity(doors.len());
+            for door_id in doors {
+                let rows = c
+                    .query(&st, &[&door_id, &limit])
+                    .map_err(&e)?
+                    .iter()
+                    .map(|r| -> Result<_, postgres::Error> {
+                        let mut x = [0.0; 6];
+                        for (k, v) in x.iter_mut().enumerate() {
+                            *v = r.try_get(2 + k)?;
+                        }
+                        Ok((r.try_get(0)?, r.try_get(1)?, x))
+                    })
+                    .collect::<Result<_, _>>()
+                    .map_err(&e)?;
+                out.push((door_id, rows));
+            }
+            Ok(out)
+        })
+    }
+
     fn read<R>(
         &self,
         f: impl FnOnce(&mut Client) -> Result<R, StoreError>,
