@@ -115,19 +115,14 @@ pub fn labelled_from(
     let mut out = Labelled::default();
     let mut seen = BTreeSet::new();
     for (alarm_id, door_id, opened_seq, finding) in closed {
-        let finding = Finding::parse(&finding).map_err(|m| StoreError::Corrupt {
-            path: path.to_path_buf(),
-            what: format!("alarm {alarm_id}"),
-            message: m,
-        })?;
-        let Some(label) = finding.training_label() else {
+        let Some(label) = training_label(path, alarm_id, &finding)? else {
             continue;
         };
         out.alarms += 1;
         let mut rows: Vec<(Row, String)> = faults
             .query_map([alarm_id], row)
             .map_err(&e)?
-            .map(|r| r.map(|r| (r, label.to_string())))
+            .map(|r| r.map(|r| (r, label.clone())))
             .collect::<rusqlite::Result<_>>()
             .map_err(&e)?;
         let n = i64::try_from(q.healthy_per_alarm).unwrap_or(i64::MAX);
@@ -216,6 +211,21 @@ pub fn labelled(path: &Path, q: &LabelledQuery) -> Result<Labelled, StoreError> 
         return Ok(Labelled::default());
     }
     labelled_from(&c, path, q)
+}
+
+/// The training label of a closed alarm's stored `finding` (`None`: not exported, as
+/// `no_fault_found`); a finding that does not parse is a corrupt history.
+pub(crate) fn training_label(
+    path: &Path,
+    alarm_id: i64,
+    finding: &str,
+) -> Result<Option<String>, StoreError> {
+    let finding = Finding::parse(finding).map_err(|m| StoreError::Corrupt {
+        path: path.to_path_buf(),
+        what: format!("alarm {alarm_id}"),
+        message: m,
+    })?;
+    Ok(finding.training_label().map(str::to_string))
 }
 
 /// Reads the labelled set from the history `target` names: a SQLite file (read-only, as

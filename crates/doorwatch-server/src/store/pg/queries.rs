@@ -18,7 +18,7 @@ use crate::time::format_rfc3339_ms;
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::{Diagnosis, Verdict};
 use doorwatch::door::DoorReport;
-use doorwatch::door::alarm::{AlarmState, Finding};
+use doorwatch::door::alarm::AlarmState;
 use postgres::Client;
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -560,18 +560,13 @@ fn labelled_from(c: &mut Client, db: &str, q: &LabelledQuery) -> Result<Labelled
         let door_id: String = a.try_get(1).map_err(&e)?;
         let opened_seq: i64 = a.try_get(2).map_err(&e)?;
         let finding: String = a.try_get(3).map_err(&e)?;
-        let finding = Finding::parse(&finding).map_err(|m| StoreError::Corrupt {
-            path: path.to_path_buf(),
-            what: format!("alarm {alarm_id}"),
-            message: m,
-        })?;
-        let Some(label) = finding.training_label() else {
+        let Some(label) = crate::store::export::training_label(path, alarm_id, &finding)? else {
             continue;
         };
         out.alarms += 1;
         let mut rows = Vec::new();
         for r in c.query(&faults, &[&alarm_id]).map_err(&e)? {
-            rows.push((labelled_row(db, &r)?, label.to_string()));
+            rows.push((labelled_row(db, &r)?, label.clone()));
         }
         for r in c
             .query(&healthy, &[&door_id, &opened_seq, &n])
