@@ -3,7 +3,7 @@
 
 use crate::auth::Principal;
 use crate::payload::{Encoding, MAX_SAMPLES_PER_STROKE, PayloadLimits, parse_operation_as};
-use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, Written};
+use crate::store::{Judgement, Origin, PerDoor, Reply, Store, StoreError, StoredSamples, Written};
 use crate::time::{format_rfc3339_ms, now_ms};
 use crate::transport::{Limits, TransportConfig};
 use doorwatch::Operation;
@@ -618,30 +618,33 @@ impl Service {
     ) -> Result<Ingested, IngestError> {
         let limits = self.config.payload_limits();
         let engine = self.engine.clone();
-        let parsed =
-            tokio::task::spawn_blocking(move || -> Result<(Operation, Judgement), IngestError> {
-                let op = parse_operation_as(&body, encoding, &limits)?;
-                if let Some(d) = door
-                    && d != op.door_id
-                {
-                    return Err(IngestError::DoorMismatch {
-                        topic_door: crate::logsafe::log_safe(&d).into_owned(),
-                        door_id: op.door_id,
-                    });
-                }
-                if let Some(p) = &writer
-                    && !p.may_write(&op.door_id)
-                {
-                    return Err(IngestError::Forbidden {
-                        token: p.name.clone(),
-                        door_id: op.door_id,
-                    });
-                }
-                let j = engine.judge(&op);
-                Ok((op, j))
-            })
-            .await;
-        let (op, judgement) = match parsed {
+        let svc = Arc::clone(self);
+        type Parsed = (Operation, Judgement, Option<StoredSamples>);
+        let parsed = tokio::task::spawn_blocking(move || -> Result<Parsed, IngestError> {
+            let op = parse_operation_as(&body, encoding, &limits)?;
+            if let Some(d) = door
+                && d != op.door_id
+            {
+                return Err(IngestError::DoorMismatch {
+                    topic_door: crate::logsafe::log_safe(&d).into_owned(),
+                    door_id: op.door_id,
+                });
+            }
+            if let Some(p) = &writer
+                && !p.may_write(&op.door_id)
+            {
+                return Err(IngestError::Forbidden {
+                    token: p.name.clone(),
+                    door_id: op.door_id,
+                });
+            }
+            let j = engine.judge(&op);
+            // Compressed here, on the blocking pool, not in the single writer.
+            let samples = svc.store.samples_of(&op);
+            Ok((op, j, samples))
+        })
+        .await;
+        let (op, judgement, samples) = match parsed {
             Ok(Ok(x)) => x,
             Ok(Err(e)) => return Err(e),
             Err(join) => {
@@ -655,7 +658,9 @@ impl Service {
                 ));
             }
         };
-        let rx = self.store.submit(Arc::new(op), judgement, origin);
+        let rx = self
+            .store
+            .submit_encoded(Arc::new(op), judgement, origin, samples);
         let written: Written = match rx.await {
             Ok(Ok(Reply::Operation(w))) => *w,
             Ok(Ok(other)) => {

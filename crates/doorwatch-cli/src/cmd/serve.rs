@@ -124,9 +124,10 @@ pub struct Args {
     /// receive-maximum and the number handled at once (1–1024).
     #[arg(long, value_name = "N", default_value_t = MqttConfig::DEFAULT_INFLIGHT, requires = "mqtt")]
     pub mqtt_inflight: u16,
-    /// Store each operation's raw samples too (about 190 kB per operation of two 3 s
-    /// strokes at 1 ms), for the current and speed traces of the dashboard and for
-    /// re-diagnosis. Default: results only.
+    /// Store each operation's raw samples too, losslessly compressed (about 46 kB per
+    /// operation of two 3 s strokes at 1 ms, 144 kB at 256 µs, on simulated strokes), for
+    /// the current and speed traces of the dashboard, re-diagnosis and training from the
+    /// history (`doorwatch export`). Default: results only.
     #[arg(long)]
     pub keep_samples: bool,
     /// Largest accepted body or MQTT payload, bytes (suffixes k, M: 16M = 16 MiB).

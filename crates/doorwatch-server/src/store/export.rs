@@ -4,7 +4,7 @@
 //! an operation stored without them (the service runs without `--keep-samples`) is
 //! counted in [`Labelled::without_samples`] and left out, never silently.
 
-use super::codec::decode_strokes;
+use super::codec::StoredSamples;
 use super::error::{StoreError, sql};
 use super::reads::SqliteReads;
 use doorwatch::door::alarm::Finding;
@@ -56,21 +56,14 @@ pub(crate) struct Row {
     pub(crate) profile_s: f64,
     pub(crate) started_ms: Option<i64>,
     pub(crate) ambient_c: Option<f64>,
-    pub(crate) samples: Option<(i64, i64, Vec<u8>)>,
+    pub(crate) samples: Option<StoredSamples>,
 }
 
 const ROW: &str = "SELECT o.seq, o.door_id, o.operation_id, o.profile_s, o.started_ms, o.ambient_c,
-    s.open_n, s.close_n, s.data FROM operations o LEFT JOIN samples s ON s.seq = o.seq";
+    s.open_n, s.close_n, s.data, s.codec FROM operations o LEFT JOIN samples s ON s.seq = o.seq";
 
 fn row(r: &rusqlite::Row<'_>) -> rusqlite::Result<Row> {
-    let samples = match (
-        r.get::<_, Option<i64>>(6)?,
-        r.get::<_, Option<i64>>(7)?,
-        r.get::<_, Option<Vec<u8>>>(8)?,
-    ) {
-        (Some(o), Some(c), Some(d)) => Some((o, c, d)),
-        _ => None,
-    };
+    let samples = StoredSamples::from_columns(r.get(6)?, r.get(7)?, r.get(8)?, r.get(9)?);
     Ok(Row {
         seq: r.get(0)?,
         door_id: r.get(1)?,
@@ -153,7 +146,7 @@ pub(crate) fn take(
         if !seen.insert(r.seq) {
             continue;
         }
-        let Some((open_n, close_n, data)) = r.samples else {
+        let Some(samples) = r.samples else {
             out.without_samples += 1;
             continue;
         };
@@ -161,12 +154,7 @@ pub(crate) fn take(
             out.truncated = true;
             return Ok(true);
         }
-        let strokes: Strokes = decode_strokes(
-            usize::try_from(open_n).unwrap_or(0),
-            usize::try_from(close_n).unwrap_or(0),
-            &data,
-        )
-        .map_err(|m| StoreError::Corrupt {
+        let strokes: Strokes = samples.strokes().map_err(|m| StoreError::Corrupt {
             path: path.to_path_buf(),
             what: format!("samples of {}/{}", r.door_id, r.operation_id),
             message: m,

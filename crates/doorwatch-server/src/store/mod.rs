@@ -51,7 +51,7 @@ mod write;
 mod writer;
 
 pub use book::PerDoor;
-pub use codec::{decode_strokes, encode_strokes};
+pub use codec::{Codec, StoredSamples};
 pub use error::{BatchError, StoreError};
 pub use fingerprint::fingerprint;
 pub use reads::Reads;
@@ -115,6 +115,7 @@ impl DbTarget {
 /// The history store: a writer thread (group commit) and the read side.
 pub struct Store {
     path: PathBuf,
+    keep_samples: bool,
     writer: writer::Writer,
     reads: Box<dyn Reads>,
 }
@@ -173,9 +174,10 @@ impl Store {
         let path = match target {
             DbTarget::Sqlite(p) => p.as_path(),
             DbTarget::Postgres(t) => {
-                let (writer, reads) = pg::open(t, keep_samples, max_batch, per_door, queue)?;
+                let (writer, reads) = pg::open(t, max_batch, per_door, queue)?;
                 return Ok(Store {
                     path: PathBuf::from(t.shown()),
+                    keep_samples,
                     writer,
                     reads,
                 });
@@ -190,10 +192,11 @@ impl Store {
         let wpath = path.to_path_buf();
         let mut doors = book::DoorBook::new(path, per_door);
         let writer = writer::Writer::spawn(path, last, max_batch, queue, move |batch| {
-            write::write_batch(&mut conn, &wpath, batch, keep_samples, &mut doors)
+            write::write_batch(&mut conn, &wpath, batch, &mut doors)
         })?;
         Ok(Store {
             path: path.to_path_buf(),
+            keep_samples,
             writer,
             reads: Box::new(reads::SqliteReads::new(path.to_path_buf())),
         })
@@ -232,11 +235,34 @@ impl Store {
     /// Queues one operation for the writer, diagnosed or estimated
     /// ([`Judgement`]). The receiver resolves after the transaction holding it has
     /// committed (or failed): only then may the sender be acknowledged.
+    /// With `--keep-samples` the samples are encoded here, on the caller's thread; a
+    /// caller on an async runtime encodes them first with [`Store::samples_of`] and calls
+    /// [`Store::submit_encoded`].
     pub fn submit(&self, op: Arc<Operation>, judgement: Judgement, origin: Origin) -> Answer {
+        let samples = self.samples_of(&op);
+        self.submit_encoded(op, judgement, origin, samples)
+    }
+
+    /// The samples this store keeps of `op`, encoded ([`StoredSamples::encode`], about a
+    /// millisecond for 25,000 samples): `None` unless it keeps samples.
+    pub fn samples_of(&self, op: &Operation) -> Option<StoredSamples> {
+        self.keep_samples
+            .then(|| StoredSamples::encode(&op.strokes))
+    }
+
+    /// [`Store::submit`] with the samples already encoded ([`Store::samples_of`]).
+    pub fn submit_encoded(
+        &self,
+        op: Arc<Operation>,
+        judgement: Judgement,
+        origin: Origin,
+        samples: Option<StoredSamples>,
+    ) -> Answer {
         self.writer.submit(writer::Work::Operation {
             op,
             judgement: Some(Box::new(judgement)),
             origin,
+            samples,
         })
     }
 

@@ -2,7 +2,7 @@
 //! writer) and the queries of the API and the dashboard, each answering with
 //! [`super::views`] types.
 
-use super::codec::decode_strokes;
+use super::codec::StoredSamples;
 use super::error::{StoreError, sql};
 use super::reads::SqliteReads;
 use super::schema::BUSY_TIMEOUT;
@@ -157,7 +157,7 @@ impl SqliteReads {
         operation_id: &str,
     ) -> Result<Option<OperationDetail>, StoreError> {
         let text = format!(
-            "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data
+            "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data, s.codec
              FROM operations o LEFT JOIN samples s ON s.seq = o.seq
              WHERE o.door_id = ?1 AND o.operation_id = ?2"
         );
@@ -170,11 +170,12 @@ impl SqliteReads {
                     r.get::<_, Option<i64>>(28)?,
                     r.get::<_, Option<i64>>(29)?,
                     r.get::<_, Option<Vec<u8>>>(30)?,
+                    r.get::<_, Option<i64>>(31)?,
                 ))
             })
             .optional()
         })?;
-        let Some((summary, diag, open_n, close_n, data)) = row else {
+        let Some((summary, diag, open_n, close_n, data, codec)) = row else {
             return Ok(None);
         };
         let corrupt = |message: String| StoreError::Corrupt {
@@ -184,12 +185,9 @@ impl SqliteReads {
         };
         let diagnosis: Diagnosis =
             serde_json::from_str(&diag).map_err(|e| corrupt(format!("diagnosis: {e}")))?;
-        let samples = match (open_n, close_n, data) {
-            (Some(o), Some(c), Some(d)) => {
-                Some(decode_strokes(o.max(0) as usize, c.max(0) as usize, &d).map_err(corrupt)?)
-            }
-            _ => None,
-        };
+        let samples = StoredSamples::from_columns(open_n, close_n, data, codec)
+            .map(|s| s.strokes().map_err(corrupt))
+            .transpose()?;
         Ok(Some(OperationDetail {
             summary,
             diagnosis,

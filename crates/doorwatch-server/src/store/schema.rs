@@ -13,6 +13,7 @@ pub const MIGRATIONS: &[&str] = &[
     include_str!("migrations/0002_door_state.sql"),
     include_str!("migrations/0003_tokens.sql"),
     include_str!("migrations/0004_rejected.sql"),
+    include_str!("migrations/0005_samples_codec.sql"),
 ];
 
 /// How long a connection waits for a lock before it gives up.
@@ -94,5 +95,54 @@ mod tests {
             Err(StoreError::TooNew { found: 99, .. }) => {}
             other => panic!("expected TooNew, got {:?}", other.err()),
         }
+    }
+
+    #[test]
+    fn samples_kept_before_migration_5_still_read_as_codec_0() {
+        use crate::store::codec::StoredSamples;
+        let path = temp("migrate-codec");
+        let c = Connection::open(&path).expect("create");
+        c.execute_batch("CREATE TABLE schema_version (version INTEGER NOT NULL)")
+            .expect("version table");
+        for m in &MIGRATIONS[..4] {
+            c.execute_batch(m).expect("old migration");
+        }
+        c.execute("INSERT INTO schema_version (version) VALUES (4)", [])
+            .expect("v4");
+        // A version-4 row: little-endian f64 columns, 32 bytes a sample (its operation's
+        // row is beside the point).
+        c.execute_batch("PRAGMA foreign_keys=OFF").expect("pragma");
+        let s = crate::store::testutil::op("1").strokes;
+        let mut raw = Vec::new();
+        for st in [&s.open, &s.close] {
+            for col in [&st.time_s, &st.current_a, &st.voltage_v, &st.angle_rad] {
+                col.iter()
+                    .for_each(|v| raw.extend_from_slice(&v.to_le_bytes()));
+            }
+        }
+        c.execute(
+            "INSERT INTO samples (seq, open_n, close_n, data) VALUES (1, ?1, ?2, ?3)",
+            rusqlite::params![s.open.len() as i64, s.close.len() as i64, raw],
+        )
+        .expect("old samples");
+        drop(c);
+        let c = open_writer(&path).expect("migrate");
+        let stored = c
+            .query_row(
+                "SELECT open_n, close_n, data, codec FROM samples WHERE seq = 1",
+                [],
+                |r| {
+                    Ok(StoredSamples::from_columns(
+                        r.get(0)?,
+                        r.get(1)?,
+                        r.get(2)?,
+                        r.get(3)?,
+                    ))
+                },
+            )
+            .expect("read")
+            .expect("samples");
+        assert_eq!(stored.codec, 0);
+        assert_eq!(stored.strokes().expect("decodes"), s);
     }
 }

@@ -6,7 +6,7 @@
 //! fails the whole batch: the transaction is dropped, so it is rolled back.
 
 use super::book::{BookDb, DoorBook};
-use super::codec::encode_strokes;
+use super::codec::StoredSamples;
 use super::error::{BatchError, StoreError};
 use super::fingerprint::fingerprint;
 use super::views::{Origin, Written, train_of};
@@ -31,10 +31,9 @@ pub(crate) fn write_batch(
     conn: &mut Connection,
     path: &Path,
     batch: &mut [WriteJob],
-    keep_samples: bool,
     book: &mut DoorBook,
 ) -> Result<BatchResult, BatchError> {
-    let r = write_all(conn, path, batch, keep_samples, book);
+    let r = write_all(conn, path, batch, book);
     if r.is_err() {
         book.forget();
     }
@@ -55,7 +54,6 @@ fn write_all(
     conn: &mut Connection,
     path: &Path,
     batch: &mut [WriteJob],
-    keep_samples: bool,
     book: &mut DoorBook,
 ) -> Result<BatchResult, BatchError> {
     let e = |step: &'static str| step_err(path, step);
@@ -73,16 +71,22 @@ fn write_all(
                 op,
                 judgement,
                 origin,
+                samples,
             } => {
                 let w = Op {
                     tx: &tx,
                     path,
                     now,
-                    keep_samples,
                     fleet: fleet.as_ref(),
                 };
                 // Cloned, not taken: a failed batch is retried job by job.
-                let r = w.write(op, judgement.as_deref().cloned(), *origin, book)?;
+                let r = w.write(
+                    op,
+                    judgement.as_deref().cloned(),
+                    *origin,
+                    samples.as_ref(),
+                    book,
+                )?;
                 if let Ok(Reply::Operation(wr)) = &r
                     && !wr.duplicate
                 {
@@ -121,7 +125,6 @@ struct Op<'a, 'c> {
     tx: &'a Transaction<'c>,
     path: &'a Path,
     now: i64,
-    keep_samples: bool,
     fleet: Option<&'a Fleet<'a>>,
 }
 
@@ -131,6 +134,7 @@ impl Op<'_, '_> {
         op: &Operation,
         judgement: Option<Judgement>,
         origin: Origin,
+        samples: Option<&StoredSamples>,
         book: &mut DoorBook,
     ) -> Result<Result<Reply, StoreError>, BatchError> {
         let (tx, path, now) = (self.tx, self.path, self.now);
@@ -204,17 +208,13 @@ impl Op<'_, '_> {
         ])
         .map_err(e("insert operation"))?;
         let seq = tx.last_insert_rowid();
-        if self.keep_samples {
+        if let Some(s) = samples {
             tx.prepare_cached(
-                "INSERT INTO samples (seq, open_n, close_n, data) VALUES (?1, ?2, ?3, ?4)",
+                "INSERT INTO samples (seq, open_n, close_n, data, codec)
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
             )
             .map_err(e("prepare"))?
-            .execute(params![
-                seq,
-                op.strokes.open.len() as i64,
-                op.strokes.close.len() as i64,
-                encode_strokes(&op.strokes)
-            ])
+            .execute(params![seq, s.open_n, s.close_n, s.data, s.codec])
             .map_err(e("insert samples"))?;
         }
         let alarm_id = if d.verdict == Verdict::Fault {

@@ -8,6 +8,7 @@
 //! The thread knows nothing of SQL: it is handed the function that writes one batch
 //! ([`super::write::write_batch`] for SQLite).
 
+use super::codec::StoredSamples;
 use super::error::{BatchError, StoreError};
 use super::rejected::NewRejected;
 use super::views::{AlarmRecord, EventRecord, NewEvent, Origin, Written};
@@ -41,6 +42,8 @@ pub(crate) enum Work {
         /// boxed, an estimate is large.
         judgement: Option<Box<Judgement>>,
         origin: Origin,
+        /// Its samples, encoded by the submitter (`--keep-samples`), else `None`.
+        samples: Option<StoredSamples>,
     },
     /// Store a maintenance event (and re-commission the door).
     Event(NewEvent),
@@ -243,6 +246,7 @@ impl Work {
             op: Arc::new(op),
             judgement: Some(Box::new(Judgement::Done(d))),
             origin: Origin::Http,
+            samples: None,
         }
     }
 }

@@ -273,28 +273,5 @@ fn replay_cbor_over_http_and_mqtt_stores_every_operation() {
 /// a Python with tools/requirements.txt).
 #[test]
 fn the_fixtures_are_what_make_py_writes() {
-    let py = std::env::var("DOORWATCH_PYTHON").unwrap_or_else(|_| {
-        panic!("DOORWATCH_PYTHON is not set: point it at a Python with tools/requirements.txt (e.g. .venv/bin/python)")
-    });
-    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/cbor");
-    let out = TempDir::new("cbor-fixtures");
-    let run = std::process::Command::new(&py)
-        .arg(here.join("make.py"))
-        .arg(out.path())
-        .output()
-        .expect("run make.py");
-    assert!(
-        run.status.success(),
-        "make.py: {}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    let mut n = 0;
-    for e in std::fs::read_dir(out.path()).expect("out") {
-        let name = e.expect("entry").file_name();
-        let fresh = std::fs::read(out.path().join(&name)).expect("fresh");
-        let committed = std::fs::read(here.join(&name)).expect("committed");
-        assert!(fresh == committed, "{name:?} differs from make.py's output");
-        n += 1;
-    }
-    assert_eq!(n, 11, "files written by make.py");
+    assert_make_py_reproduces("cbor", 11);
 }

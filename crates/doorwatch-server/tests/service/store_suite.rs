@@ -5,7 +5,7 @@
 //! PostgreSQL.
 
 use crate::pg_cluster::{database, sql};
-use crate::support::{TempDir, TestServer, body, get, operation, post};
+use crate::support::{TempDir, TestServer, assert_make_py_reproduces, body, get, operation, post};
 use doorwatch::Operation;
 use doorwatch::diagnose::{Diagnoser, Scratch};
 use doorwatch::door::Estimated;
@@ -540,4 +540,11 @@ fn postgres_over_tls_verifies_the_server_certificate() {
         Store::open(&plain, false, 16, None).is_ok(),
         "plain TCP still allowed"
     );
+}
+
+/// The kept-samples fixtures (codec 0 and 1, `src/store/codec.rs`) are what the numpy +
+/// lz4 script writes.
+#[test]
+fn the_samples_fixtures_are_what_make_py_writes() {
+    assert_make_py_reproduces("samples", 2);
 }

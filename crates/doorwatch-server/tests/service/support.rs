@@ -358,3 +358,37 @@ pub fn post_typed(url: &str, body: &[u8], content_type: &str) -> Answer {
             .send(body),
     )
 }
+
+/// The committed fixtures in `tests/fixtures/{dir}` are byte for byte what its `make.py`
+/// writes (run with DOORWATCH_PYTHON, a Python with tools/requirements.txt), `files` of them.
+pub fn assert_make_py_reproduces(dir: &str, files: usize) {
+    let py = std::env::var("DOORWATCH_PYTHON").unwrap_or_else(|_| {
+        panic!("DOORWATCH_PYTHON is not set: point it at a Python with tools/requirements.txt (e.g. .venv/bin/python)")
+    });
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(dir);
+    let out = TempDir::new(&format!("{dir}-fixtures"));
+    let run = std::process::Command::new(&py)
+        .arg(here.join("make.py"))
+        .arg(out.path())
+        .output()
+        .expect("run make.py");
+    assert!(
+        run.status.success(),
+        "{dir}/make.py: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let mut n = 0;
+    for e in std::fs::read_dir(out.path()).expect("out") {
+        let name = e.expect("entry").file_name();
+        let fresh = std::fs::read(out.path().join(&name)).expect("fresh");
+        let committed = std::fs::read(here.join(&name)).expect("committed");
+        assert!(
+            fresh == committed,
+            "{dir}/{name:?} differs from make.py's output"
+        );
+        n += 1;
+    }
+    assert_eq!(n, files, "files written by {dir}/make.py");
+}

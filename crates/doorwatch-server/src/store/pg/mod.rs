@@ -102,7 +102,6 @@ impl Drop for PgConn {
 /// the writer thread. Returns the writer and the read side.
 pub(crate) fn open(
     t: &PgTarget,
-    keep_samples: bool,
     max_batch: usize,
     per_door: Option<PerDoor>,
     queue: usize,
@@ -115,7 +114,7 @@ pub(crate) fn open(
             .query_one("SELECT COALESCE(max(seq), 0) FROM operations", &[])
             .map_err(pg(&db))?
             .get(0);
-        let mut w = write::PgWriter::new(c, &db, keep_samples, per_door);
+        let mut w = write::PgWriter::new(c, &db, per_door);
         w.ensure_partitions(crate::time::now_ms());
         Ok((w, last))
     })?;

@@ -4,7 +4,7 @@
 use super::PgConn;
 use super::alarms::{ALARM_COLUMNS, alarm_row};
 use super::target::PgTarget;
-use crate::store::codec::decode_strokes;
+use crate::store::codec::StoredSamples;
 use crate::store::error::{StoreError, pg};
 use crate::store::export::{Labelled, LabelledQuery, Row as LabelledRow, take};
 use crate::store::reads::Reads;
@@ -202,19 +202,17 @@ fn token_of(db: &str, r: &postgres::Row) -> Result<TokenRecord, StoreError> {
 }
 
 const LABELLED_ROW: &str = "SELECT o.seq, o.door_id, o.operation_id, o.profile_s, o.started_ms,
-    o.ambient_c, s.open_n, s.close_n, s.data
+    o.ambient_c, s.open_n, s.close_n, s.data, s.codec
     FROM operations o LEFT JOIN samples s ON s.seq = o.seq AND s.received_ms = o.received_ms";
 
 fn labelled_row(db: &str, r: &postgres::Row) -> Result<LabelledRow, StoreError> {
     let e = pg(db);
-    let samples = match (
-        r.try_get::<_, Option<i64>>(6).map_err(&e)?,
-        r.try_get::<_, Option<i64>>(7).map_err(&e)?,
-        r.try_get::<_, Option<Vec<u8>>>(8).map_err(&e)?,
-    ) {
-        (Some(o), Some(c), Some(d)) => Some((o, c, d)),
-        _ => None,
-    };
+    let samples = StoredSamples::from_columns(
+        r.try_get(6).map_err(&e)?,
+        r.try_get(7).map_err(&e)?,
+        r.try_get(8).map_err(&e)?,
+        r.try_get(9).map_err(&e)?,
+    );
     Ok(LabelledRow {
         seq: r.try_get(0).map_err(&e)?,
         door_id: r.try_get(1).map_err(&e)?,
@@ -337,7 +335,7 @@ impl Reads for PgReads {
         operation_id: &str,
     ) -> Result<Option<OperationDetail>, StoreError> {
         let text = format!(
-            "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data
+            "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data, s.codec
              FROM operation_keys k
              JOIN operations o ON o.seq = k.seq AND o.received_ms = k.received_ms
              LEFT JOIN samples s ON s.seq = o.seq AND s.received_ms = o.received_ms
@@ -353,15 +351,14 @@ impl Reads for PgReads {
         let diag: String = r.try_get(27).map_err(&e)?;
         let diagnosis: Diagnosis =
             serde_json::from_str(&diag).map_err(|err| corrupt(format!("diagnosis: {err}")))?;
-        let open_n: Option<i64> = r.try_get(28).map_err(&e)?;
-        let close_n: Option<i64> = r.try_get(29).map_err(&e)?;
-        let data: Option<Vec<u8>> = r.try_get(30).map_err(&e)?;
-        let samples = match (open_n, close_n, data) {
-            (Some(o), Some(c), Some(d)) => {
-                Some(decode_strokes(o.max(0) as usize, c.max(0) as usize, &d).map_err(&corrupt)?)
-            }
-            _ => None,
-        };
+        let samples = StoredSamples::from_columns(
+            r.try_get(28).map_err(&e)?,
+            r.try_get(29).map_err(&e)?,
+            r.try_get(30).map_err(&e)?,
+            r.try_get(31).map_err(&e)?,
+        )
+        .map(|s| s.strokes().map_err(&corrupt))
+        .transpose()?;
         Ok(Some(OperationDetail {
             summary,
             diagnosis,

@@ -11,6 +11,7 @@ pub const PG_MIGRATIONS: &[&str] = &[
     include_str!("../migrations/postgres/0002_door_state.sql"),
     include_str!("../migrations/postgres/0003_tokens.sql"),
     include_str!("../migrations/postgres/0004_rejected.sql"),
+    include_str!("../migrations/postgres/0005_samples_codec.sql"),
 ];
 
 /// The advisory lock key held while migrating (`doorwatch` in ASCII).

@@ -18,7 +18,7 @@
 use super::schema::{DAY_MS, DAYS_AHEAD, ensure_days};
 use super::tx::{PgTx, Prepared, col};
 use crate::store::book::{DoorBook, PerDoor};
-use crate::store::codec::encode_strokes;
+use crate::store::codec::StoredSamples;
 use crate::store::error::{BatchError, StoreError};
 use crate::store::fingerprint::fingerprint;
 use crate::store::rejected::{MAX_REJECTED_ROWS, NewRejected};
@@ -37,7 +37,6 @@ use std::cell::RefCell;
 pub(crate) struct PgWriter {
     pub(crate) client: postgres::Client,
     pub(crate) db: String,
-    pub(crate) keep_samples: bool,
     pub(crate) book: DoorBook,
     pub(crate) prepared: RefCell<Prepared>,
     /// The last day (since the epoch) whose partitions are known to exist.
@@ -45,16 +44,10 @@ pub(crate) struct PgWriter {
 }
 
 impl PgWriter {
-    pub(crate) fn new(
-        client: postgres::Client,
-        db: &str,
-        keep_samples: bool,
-        per_door: Option<PerDoor>,
-    ) -> Self {
+    pub(crate) fn new(client: postgres::Client, db: &str, per_door: Option<PerDoor>) -> Self {
         PgWriter {
             client,
             db: db.to_string(),
-            keep_samples,
             book: DoorBook::new(std::path::Path::new(db), per_door),
             prepared: RefCell::new(Prepared::new()),
             ready_until: i64::MIN,
@@ -88,7 +81,6 @@ impl PgWriter {
         let PgWriter {
             client,
             db,
-            keep_samples,
             book,
             prepared,
             ..
@@ -125,6 +117,7 @@ impl PgWriter {
                     op,
                     judgement,
                     origin,
+                    samples,
                 } => {
                     let r = write_operation(
                         &tx,
@@ -132,7 +125,7 @@ impl PgWriter {
                         judgement.as_deref().cloned(),
                         *origin,
                         now,
-                        *keep_samples,
+                        samples.as_ref(),
                         fleet.as_ref(),
                         book,
                     )?;
@@ -176,7 +169,7 @@ fn write_operation(
     judgement: Option<Judgement>,
     origin: Origin,
     now: i64,
-    keep_samples: bool,
+    samples: Option<&StoredSamples>,
     fleet: Option<&Fleet<'_>>,
     book: &mut DoorBook,
 ) -> Result<Result<Reply, StoreError>, BatchError> {
@@ -265,18 +258,12 @@ fn write_operation(
             &late,
         ],
     )?;
-    if keep_samples {
+    if let Some(s) = samples {
         tx.execute(
             "insert samples",
-            "INSERT INTO samples (seq, received_ms, open_n, close_n, data)
-             VALUES ($1, $2, $3, $4, $5)",
-            &[
-                &seq,
-                &now,
-                &(op.strokes.open.len() as i64),
-                &(op.strokes.close.len() as i64),
-                &encode_strokes(&op.strokes),
-            ],
+            "INSERT INTO samples (seq, received_ms, open_n, close_n, data, codec)
+             VALUES ($1, $2, $3, $4, $5, $6)",
+            &[&seq, &now, &s.open_n, &s.close_n, &s.data, &s.codec],
         )?;
     }
     let alarm_id = if d.verdict == Verdict::Fault {
