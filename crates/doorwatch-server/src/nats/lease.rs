@@ -102,6 +102,11 @@ impl Leases {
             }
             return;
         }
+        // Every worker told first, so they finish their current fetch side by side
+        // (one fetch, ≤ 1 s, not one per partition), then each lease given back.
+        for h in self.held.values() {
+            let _ = h.stop.send(true);
+        }
         let all: Vec<u32> = self.held.keys().copied().collect();
         for p in all {
             self.release(p).await;

@@ -291,8 +291,14 @@ impl NatsConfig {
 /// authorisation case made clear.
 fn describe(e: &async_nats::ConnectError) -> String {
     let t = e.to_string();
-    if t.to_ascii_lowercase().contains("authoriz") {
+    let lower = t.to_ascii_lowercase();
+    if lower.contains("authoriz") {
         format!("the server refused the login ({t}): check the NATS user and password or token")
+    } else if lower.contains("peer certificate") || lower.contains("unknownissuer") {
+        format!(
+            "the server's TLS certificate is not trusted ({t}): use a tls:// URL with --nats-ca, \
+             the PEM file of the CA that signs it (without it: the system's roots)"
+        )
     } else {
         t
     }

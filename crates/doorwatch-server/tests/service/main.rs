@@ -15,6 +15,7 @@ mod learn;
 mod mqtt;
 mod mqtt_secure;
 mod nats;
+mod nats_secure;
 mod openapi;
 mod pg_cluster;
 mod store_suite;

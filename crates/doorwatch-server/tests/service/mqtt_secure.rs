@@ -19,13 +19,14 @@ const USER: &str = "doorwatch";
 const PASSWORD: &str = "right-horse-battery";
 
 /// PEM files of a test CA, a broker certificate for 127.0.0.1 and a client certificate.
-struct Pki {
-    ca: PathBuf,
-    client_cert: PathBuf,
-    client_key: PathBuf,
+/// (`server.pem` and `server.key` are written beside them; the NATS tests use them too.)
+pub struct Pki {
+    pub ca: PathBuf,
+    pub client_cert: PathBuf,
+    pub client_key: PathBuf,
 }
 
-fn make_pki(dir: &Path) -> Pki {
+pub fn make_pki(dir: &Path) -> Pki {
     let write = |name: &str, text: String| {
         let p = dir.join(name);
         std::fs::write(&p, text).expect("write PEM");

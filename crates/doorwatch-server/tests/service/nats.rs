@@ -15,17 +15,25 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-const PARTITIONS: u32 = 16;
+pub const PARTITIONS: u32 = 16;
 
 /// nats-server with JetStream and the partition mapping, stopped on drop.
 pub struct NatsServer {
+    /// `nats://127.0.0.1:PORT`.
     pub url: String,
+    pub port: u16,
     child: std::process::Child,
     dir: TempDir,
 }
 
 impl NatsServer {
     pub fn start() -> NatsServer {
+        Self::start_with("")
+    }
+
+    /// A server whose configuration also has `extra` (e.g. `tls { … }`, `authorization
+    /// { … }`).
+    pub fn start_with(extra: &str) -> NatsServer {
         let exe = ["/usr/sbin/nats-server", "/usr/bin/nats-server"]
             .into_iter()
             .find(|p| Path::new(p).exists())
@@ -36,7 +44,7 @@ impl NatsServer {
         let port = free_port();
         let conf = dir.join("nats.conf");
         let text = format!(
-            "listen: 127.0.0.1:{port}\njetstream {{ store_dir: \"{}\" }}\n{}\n",
+            "listen: 127.0.0.1:{port}\njetstream {{ store_dir: \"{}\" }}\n{}\n{extra}\n",
             dir.join("js").display(),
             doorwatch_server::nats::mapping_config(PARTITIONS)
         );
@@ -60,9 +68,15 @@ impl NatsServer {
         }
         NatsServer {
             url: format!("nats://127.0.0.1:{port}"),
+            port,
             child,
             dir,
         }
+    }
+
+    /// What the server logged so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self.dir.join("nats.log")).unwrap_or_default()
     }
 }
 
