@@ -13,25 +13,17 @@ OPS=${1:-200}; REPEAT=${2:-5}; PERIOD=${3:-1ms}
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 [ -n "${NO_BUILD:-}" ] || cargo build --release -q -p doorwatch-cli --manifest-path "$root/Cargo.toml"
 BIN="$CARGO_TARGET_DIR/release/doorwatch"
-PGBIN=$(ls -d /usr/lib/postgresql/*/bin | sort | tail -1)
-[ -x "$PGBIN/postgres" ] || { echo "PostgreSQL is not installed (apt-get install postgresql)"; exit 1; }
-WORK=$(mktemp -d); chown postgres "$WORK"
+. "$root/bench/lib/pg.sh"
+WORK=$(mktemp -d)
 PIDS=()
 cleanup() {
   for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
-  # (not a bare `wait`: the PostgreSQL server is a child too, and stops only below)
-  [ -f "$WORK/pg/postmaster.pid" ] && kill -INT "$(head -1 "$WORK/pg/postmaster.pid")" 2>/dev/null
-  for _ in $(seq 100); do [ -f "$WORK/pg/postmaster.pid" ] || break; sleep 0.1; done
+  # (not a bare `wait`: the PostgreSQL server is a child too, and stops only here)
+  pg_stop "$WORK"
   rm -rf "$WORK"
 }
 trap cleanup EXIT
-free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
-PGPORT=$(free_port)
-runuser -u postgres -- "$PGBIN/initdb" -D "$WORK/pg" -A trust -U postgres -E UTF8 >/dev/null
-runuser -u postgres -- "$PGBIN/postgres" -D "$WORK/pg" -h 127.0.0.1 -p "$PGPORT" -k "$WORK" \
-    -c shared_buffers=256MB > "$WORK/pg.log" 2>&1 &
-for _ in $(seq 100); do runuser -u postgres -- "$PGBIN/pg_isready" -q -h 127.0.0.1 -p "$PGPORT" && break; sleep 0.1; done
-psql() { runuser -u postgres -- "$PGBIN/psql" -q -h 127.0.0.1 -p "$PGPORT" -U postgres "$@"; }
+pg_start "$WORK" -c shared_buffers=256MB
 
 "$BIN" demo --out "$WORK/demo" --quick >/dev/null 2>&1
 "$BIN" simulate --out "$WORK/ds" -n "$OPS" --profiles 3 --sample-period "$PERIOD" --doors 20 --seed 9 >/dev/null

@@ -16,30 +16,23 @@ DPT=${1:-4}; DAYS=${2:-6}; OPD=${3:-8}; RATE=${4:-25}
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 [ -n "${NO_BUILD:-}" ] || cargo build --release -q -p doorwatch-cli --manifest-path "$root/Cargo.toml"
 BIN="$CARGO_TARGET_DIR/release/doorwatch"
-PGBIN=$(ls -d /usr/lib/postgresql/*/bin 2>/dev/null | sort | tail -1)
-[ -x "${PGBIN:-}/postgres" ] || { echo "PostgreSQL is not installed (apt-get install postgresql)"; exit 1; }
+. "$root/bench/lib/pg.sh"
 NATS=$(command -v nats-server || echo /usr/sbin/nats-server)
 [ -x "$NATS" ] || { echo "nats-server is not installed (apt-get install nats-server)"; exit 1; }
-WORK=$(mktemp -d); chown postgres "$WORK"
+WORK=$(mktemp -d)
 PIDS=()
 cleanup() {
   for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; wait "$p" 2>/dev/null || true; done
-  # (not a bare `wait`: the PostgreSQL server is a child too, and stops only below)
-  [ -f "$WORK/pg/postmaster.pid" ] && kill -INT "$(head -1 "$WORK/pg/postmaster.pid")" 2>/dev/null
-  for _ in $(seq 100); do [ -f "$WORK/pg/postmaster.pid" ] || break; sleep 0.1; done
+  # (not a bare `wait`: the PostgreSQL server is a child too, and stops only here)
+  pg_stop "$WORK"
   rm -rf "$WORK"
 }
 trap cleanup EXIT
-free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])'; }
 now() { date +%s.%N; }
 since() { python3 -c "import sys; print(f'{float(sys.argv[2]) - float(sys.argv[1]):.2f}')" "$1" "$2"; }
 
 # PostgreSQL (fsync on) and nats-server with the partition mapping.
-PGPORT=$(free_port)
-runuser -u postgres -- "$PGBIN/initdb" -D "$WORK/pg" -A trust -U postgres -E UTF8 >/dev/null
-runuser -u postgres -- "$PGBIN/postgres" -D "$WORK/pg" -h 127.0.0.1 -p "$PGPORT" -k "$WORK" > "$WORK/pg.log" 2>&1 &
-for _ in $(seq 100); do runuser -u postgres -- "$PGBIN/pg_isready" -q -h 127.0.0.1 -p "$PGPORT" && break; sleep 0.1; done
-psql() { runuser -u postgres -- "$PGBIN/psql" -qtA -h 127.0.0.1 -p "$PGPORT" -U postgres "$@"; }
+pg_start "$WORK"
 psql -c "CREATE DATABASE fleet" >/dev/null
 PGURL="postgres://postgres@127.0.0.1:$PGPORT/fleet?sslmode=disable"
 NPORT=$(free_port)
@@ -73,7 +66,7 @@ start() {  # start NAME DB [serve flags...]: sets URL_NAME, PID_NAME
   printf -v "URL_$name" '%s' "$url"; printf -v "PID_$name" '%s' "$pid"
 }
 owned() { curl -s "$1/api/v1/health" | python3 -c 'import json,sys; print(len(json.load(sys.stdin)["nats"]["owned"]))' 2>/dev/null || echo 0; }
-pg_count() { psql -d fleet -c "SELECT (SELECT count(*) FROM operation_keys) || ' ' || (SELECT count(*) FROM operations)"; }
+pg_count() { psql -tA -d fleet -c "SELECT (SELECT count(*) FROM operation_keys) || ' ' || (SELECT count(*) FROM operations)"; }
 
 echo "== $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg); a fleet history of $N operations ($((2 * DPT)) doors, $DAYS days, $OPD per door and day, 1 ms); PostgreSQL $("$PGBIN/postgres" --version | awk '{print $3}'), nats-server $("$NATS" --version | awk '{print $NF}')"
 
@@ -107,8 +100,8 @@ read -r keys ops < <(pg_count)
 echo "stored: $keys keys, $ops operations of $N published"
 
 # Compare with the reference: door states and every operation's verdict, class and report.
-psql -d fleet -c "COPY (SELECT door_id, state FROM door_state ORDER BY door_id) TO STDOUT WITH CSV" > "$WORK/pg_states.csv"
-psql -d fleet -c "COPY (SELECT door_id, operation_id, verdict, class, coalesce(door_report, '') FROM operations ORDER BY door_id, operation_id) TO STDOUT WITH CSV" > "$WORK/pg_ops.csv"
+psql -tA -d fleet -c "COPY (SELECT door_id, state FROM door_state ORDER BY door_id) TO STDOUT WITH CSV" > "$WORK/pg_states.csv"
+psql -tA -d fleet -c "COPY (SELECT door_id, operation_id, verdict, class, coalesce(door_report, '') FROM operations ORDER BY door_id, operation_id) TO STDOUT WITH CSV" > "$WORK/pg_ops.csv"
 python3 - "$WORK/ref.sqlite" "$WORK/pg_states.csv" "$WORK/pg_ops.csv" "$N" <<'PY'
 import csv, json, sqlite3, sys
 ref = sqlite3.connect(sys.argv[1])
