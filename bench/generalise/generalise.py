@@ -33,6 +33,7 @@ from concurrent.futures import ThreadPoolExecutor
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.abspath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, HERE)
+import dwsim  # noqa: E402
 import figures  # noqa: E402
 import lif_reference  # noqa: E402
 
@@ -73,9 +74,20 @@ def run(cmd: list[str], out_path: str | None = None) -> str:
     return r.stdout
 
 
-def simulate(py: str, vdir: str, variant: int, name: str, quick: bool) -> str:
+def simulate(args, vdir: str, variant: int, name: str) -> str:
     """The dataset NAME of the variant; one made earlier with the same options is reused."""
     out = os.path.join(vdir, name)
+    if args.simulator == "doorwatch":
+        opts = dataset_args(name, args.quick)
+        try:
+            with open(os.path.join(out, "dwsim.json")) as f:
+                same = json.load(f)["options"] == opts
+        except (OSError, ValueError, KeyError):
+            same = False
+        if not same:
+            dwsim.simulate(args.doorwatch, out, variant, opts)
+        return out
+    py, quick = args.python, args.quick
     opts = ["--force", "--quiet", "--variant", str(variant), *dataset_args(name, quick)]
     try:
         with open(os.path.join(out, "indsim.json")) as f:
@@ -87,9 +99,12 @@ def simulate(py: str, vdir: str, variant: int, name: str, quick: bool) -> str:
     return out
 
 
-def protocol(quick: bool) -> dict:
+def protocol(quick: bool, simulator: str = "indsim") -> dict:
     """What a result depends on besides the variant (a finished variant is reused if equal)."""
-    return {name: dataset_args(name, quick) for name in FULL if not quick or name in QUICK_SIZES}
+    p = {name: dataset_args(name, quick) for name in FULL if not quick or name in QUICK_SIZES}
+    if simulator != "indsim":
+        p["simulator"] = simulator
+    return p
 
 
 def one_variant(args, variant: int) -> dict:
@@ -99,7 +114,7 @@ def one_variant(args, variant: int) -> dict:
     names = [n for n in FULL if not args.quick or n in QUICK_SIZES]
     est_sets = [n for n in EST_SETS if n in names]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        paths = dict(zip(names, pool.map(lambda n: simulate(args.python, vdir, variant, n, args.quick), names)))
+        paths = dict(zip(names, pool.map(lambda n: simulate(args, vdir, variant, n), names)))
     t_sim = time.perf_counter() - t0
     dw = args.doorwatch
     model = os.path.join(vdir, "model.json")
@@ -122,7 +137,7 @@ def one_variant(args, variant: int) -> dict:
     rec = figures.variant_figures(variant, phys, evals, est, ref)
     rec["seconds"] = {"simulate": round(t_sim, 1), "total": round(time.perf_counter() - t0, 1)}
     rec["quick"] = args.quick
-    rec["protocol"] = protocol(args.quick)
+    rec["protocol"] = protocol(args.quick, args.simulator)
     return rec
 
 
@@ -138,6 +153,8 @@ def main(argv=None) -> int:
                     help="start no new variant after this many minutes (at least --min-variants run)")
     ap.add_argument("--min-variants", type=int, default=1)
     ap.add_argument("--jobs", type=int, default=2, help="indsim runs side by side")
+    ap.add_argument("--simulator", choices=("indsim", "doorwatch"), default="indsim",
+                    help="whose physics variants: tools/indsim's (default) or doorwatch's own (dwsim.py)")
     ap.add_argument("--markdown", default=None, help="write the summary here (e.g. docs/generalise.md)")
     ap.add_argument("--command", default=None, help="the command line to quote in the summary")
     args = ap.parse_args(argv)
@@ -149,7 +166,7 @@ def main(argv=None) -> int:
         with open(results_path) as f:
             for line in f:
                 r = json.loads(line)
-                if r.get("quick") == args.quick and r.get("protocol") == protocol(args.quick):
+                if r.get("quick") == args.quick and r.get("protocol") == protocol(args.quick, args.simulator):
                     done[r["variant"]] = r
     t0 = time.perf_counter()
     results = []

@@ -7,6 +7,8 @@
 #
 #   bench/generalise/run.sh [--variants N] [--first S] [--budget-min M] [--work DIR]
 #   bench/generalise/run.sh --quick            # 2 variants, tiny sets (the test-suite version)
+#   bench/generalise/run.sh --simulator doorwatch   # doorwatch's own simulator's variants
+#                                              # (bench/generalise/dwsim.py; docs/generalise-doorwatch.md)
 #
 # Defaults: 20 variants from seed 1, work folder /tmp/doorwatch-generalise (datasets and
 # results.jsonl are reused by a second run). Environment: DOORWATCH (binary; default:
@@ -19,12 +21,14 @@ py="${DOORWATCH_PYTHON:-$root/.venv/bin/python}"
 given="$*"
 work=/tmp/doorwatch-generalise
 quick=0
+sim=indsim
 args=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --work) work="$2"; shift 2 ;;
     --quick) quick=1; args+=("--quick"); shift ;;
     --variants|--first|--budget-min|--min-variants|--jobs) args+=("$1" "$2"); shift 2 ;;
+    --simulator) sim="$2"; args+=("$1" "$2"); shift 2 ;;
     -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     *) echo "run.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -35,8 +39,11 @@ if [ -z "${DOORWATCH:-}" ]; then
   DOORWATCH="$CARGO_TARGET_DIR/release/doorwatch"
 fi
 export OPENBLAS_NUM_THREADS=1
+[ "$sim" = indsim ] || work="$work-$sim"
 [ $quick = 1 ] && work="$work-quick"
+doc="$root/docs/generalise.md"
+[ "$sim" = indsim ] || doc="$root/docs/generalise-$sim.md"
 md=()
-[ $quick = 0 ] && md=(--markdown "$root/docs/generalise.md")
+[ $quick = 0 ] && md=(--markdown "$doc")
 exec "$py" "$here/generalise.py" --doorwatch "$DOORWATCH" --python "$py" --work "$work" \
   --command "bench/generalise/run.sh $given" "${args[@]}" "${md[@]}"

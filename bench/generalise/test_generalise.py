@@ -23,6 +23,7 @@ import unittest
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 import figures  # noqa: E402
+import dwsim  # noqa: E402
 import generalise  # noqa: E402
 
 
@@ -110,6 +111,31 @@ class EndToEndTest(unittest.TestCase):
             for needle in ("## Distribution over variants", "## Per variant", "## Which variants fail",
                            "untrained faults answered `unknown`"):
                 self.assertIn(needle, text)
+
+    def test_quick_run_on_doorwatch_variants(self):
+        dw = os.environ.get("DOORWATCH")
+        if not dw or not os.access(dw, os.X_OK):
+            self.skipTest("set DOORWATCH to a doorwatch binary for the end-to-end run")
+        # Two draws differ, the same draw is the same TOML (seeded).
+        self.assertEqual(dwsim.variant(3), dwsim.variant(3))
+        self.assertNotEqual(dwsim.variant(3)[0], dwsim.variant(4)[0])
+        with tempfile.TemporaryDirectory(prefix="generalise-dw-") as work:
+            md = os.path.join(work, "summary.md")
+            rc = generalise.main(["--doorwatch", dw, "--work", work, "--quick", "--simulator", "doorwatch",
+                                  "--markdown", md])
+            self.assertEqual(rc, 0)
+            with open(os.path.join(work, "results.jsonl")) as f:
+                results = [json.loads(line) for line in f]
+            self.assertEqual([r["variant"] for r in results], [1, 2])
+            for r in results:
+                self.assertEqual(r["protocol"]["simulator"], "doorwatch")
+                self.assertGreater(r["standard"]["healthy"], 0)
+                self.assertEqual(set(r["unknown"]["per_class"]), {"lubrication", "obstruction", "motor"})
+                self.assertEqual(r["estimate"]["doorwatch"]["strokes"], 4)
+            # The variant's settings reached the simulator.
+            with open(os.path.join(work, "v001", "train", "dataset.toml")) as f:
+                lines = dwsim.variant(1)[1]["encoder_cpr"] // 4
+                self.assertIn(f"{lines} encoder lines", f.read())
 
 
 if __name__ == "__main__":
