@@ -535,3 +535,76 @@ fn an_interrupted_diagnose_resumes_to_the_uninterrupted_output() {
     .stderr_has("36 operation(s), 36 row(s)");
     assert_eq!(std::fs::read_to_string(&out).unwrap(), want);
 }
+
+/// `train` with a training set that has `ambient_c` (a small fleet history added to a
+/// rig set) fits the temperature law and prints it with its standard errors; the
+/// simulator's law is d ln α / dT = −0.0112 and d ln β / dT = −0.00194 per °C (`simulate
+/// --help`), J does not move. Without temperatures nothing is printed or stored.
+#[test]
+fn train_prints_the_temperature_law_of_a_training_set_with_ambient_c() {
+    let e = experiment();
+    let dir = TempDir::new("train-temperature");
+    let fleet = dir.join("fleet").display().to_string();
+    doorwatch([
+        "simulate",
+        "--fleet",
+        "--out",
+        &fleet,
+        "--trains",
+        "1",
+        "--doors-per-train",
+        "3",
+        "--days",
+        "15",
+        "--ops-per-day",
+        "6",
+        "--seed",
+        "3",
+    ])
+    .success();
+    let model = dir.join("model.json").display().to_string();
+    let out = doorwatch(["train", &e.train(), "--add", &fleet, "--out", &model])
+        .success()
+        .stdout_has("temperature (")
+        .stdout_has("d ln x / dT per °C ± standard error")
+        .stdout();
+    let coef = |name: &str| -> (f64, f64) {
+        let line = out
+            .lines()
+            .map(str::trim)
+            .find(|l| l.split_whitespace().next() == Some(name))
+            .unwrap_or_else(|| panic!("no {name} line in:\n{out}"));
+        let f: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(f.len(), 4, "{line}");
+        let num = |s: &str| s.parse::<f64>().unwrap_or_else(|_| panic!("{line}"));
+        (num(f[1]), num(f[3]))
+    };
+    let law = [
+        ("J_c", 0.0),
+        ("J_o", 0.0),
+        ("alpha_c", -0.0112),
+        ("alpha_o", -0.0112),
+        ("beta_c", -0.00194),
+        ("beta_o", -0.00194),
+    ];
+    for (name, want) in law {
+        let (c, se) = coef(name);
+        assert!(
+            se > 0.0 && (c - want).abs() <= 4.0 * se + 0.15 * want.abs(),
+            "{name}: {c} ± {se} against the simulator's {want}\n{out}"
+        );
+    }
+    let text = std::fs::read_to_string(&model).expect("model");
+    assert!(
+        text.contains("\"temperature\""),
+        "the law is kept in the model"
+    );
+    // The rig set alone has no ambient_c: no law printed, none in its model file.
+    let experiment_model = std::fs::read_to_string(e.model()).expect("model");
+    assert!(!experiment_model.contains("\"temperature\""));
+    let rig_only = dir.join("rig.json").display().to_string();
+    let out = doorwatch(["train", &e.train(), "--out", &rig_only])
+        .success()
+        .stdout();
+    assert!(!out.contains("temperature ("), "{out}");
+}

@@ -534,17 +534,37 @@ fn kill_9_during_a_replay_loses_no_acknowledged_operation() {
         lost.len(),
         &lost[..lost.len().min(5)]
     );
-    // No partial rows: every operation has its samples, complete; the door counts add up.
-    let (ops, with_samples, complete, door_total): (i64, i64, i64, i64) = c
+    // No partial rows: every operation has its samples, complete (each blob decodes to
+    // 200 + 200 samples); the door counts add up.
+    let (ops, with_samples, door_total): (i64, i64, i64) = c
         .query_row(
             "SELECT (SELECT count(*) FROM operations),
                     (SELECT count(*) FROM operations o JOIN samples s ON s.seq = o.seq),
-                    (SELECT count(*) FROM samples WHERE open_n = 200 AND close_n = 200 AND length(data) = 8 * 4 * 400),
                     (SELECT sum(operations) FROM doors)",
             [],
-            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
         )
         .expect("counts");
+    let complete = {
+        let mut st = c
+            .prepare("SELECT open_n, close_n, data, codec FROM samples")
+            .expect("sql");
+        st.query_map([], |r| {
+            Ok(doorwatch_server::store::StoredSamples::from_columns(
+                r.get(0)?,
+                r.get(1)?,
+                r.get(2)?,
+                r.get(3)?,
+            ))
+        })
+        .expect("query")
+        .map(|r| r.expect("row").expect("samples columns"))
+        .filter(|s| {
+            s.strokes()
+                .is_ok_and(|st| st.open.len() == 200 && st.close.len() == 200)
+        })
+        .count() as i64
+    };
     assert_eq!(
         (with_samples, complete, door_total),
         (ops, ops, ops),
@@ -881,4 +901,58 @@ fn per_door_state_survives_kill_9_and_equals_diagnose() {
         "door states after kill -9 and restart"
     );
     drop(serve);
+
+    // `calibrate` from the history folder and from the service's database (the stored
+    // parameters of every door's first operations) fit the same calibration, bit for bit.
+    let (from_folder, from_db) = (dir.join("cal-folder.json"), dir.join("cal-db.json"));
+    let printed = doorwatch([
+        "calibrate",
+        &s(&fleet),
+        "--model",
+        &s(&model),
+        "--out",
+        &s(&from_folder),
+    ])
+    .success()
+    .stdout_has("calibration: 3 doors")
+    .stdout_has("temperature (")
+    .stdout();
+    doorwatch([
+        "calibrate",
+        "--db",
+        &s(&db2),
+        "--model",
+        &s(&model),
+        "--out",
+        &s(&from_db),
+    ])
+    .success()
+    .stdout_has("calibration: 3 doors");
+    let calibration = |p: &Path| -> serde_json::Value {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).expect("model")).expect("json");
+        let mut c = v["calibration"].clone();
+        // Everything but where it came from.
+        c.as_object_mut().map(|o| o.remove("source"));
+        c
+    };
+    let (a, b) = (calibration(&from_folder), calibration(&from_db));
+    assert!(
+        a.is_object(),
+        "no calibration in {}:\n{printed}",
+        from_folder.display()
+    );
+    assert_eq!(a, b, "calibrate DATASET and calibrate --db differ");
+    // The calibrated model diagnoses the history without a first pass.
+    doorwatch([
+        "diagnose",
+        &s(&fleet),
+        "--model",
+        &s(&from_db),
+        "--history",
+        "on",
+        "--calibrate",
+        "off",
+    ])
+    .success();
 }
