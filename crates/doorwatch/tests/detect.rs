@@ -337,6 +337,41 @@ fn golden_limit_functions_agree_with_scipy() {
 }
 
 /// The committed fixture is what the committed script writes.
+/// A row's top contributor is an argmax: where contributions tie (every T² RBC is T² when
+/// all components are kept) the last bits, which differ between CPUs' BLAS kernels, pick
+/// the name. Where the script's fresh run names another variable than the golden file
+/// and the two contributions tie to 1e-12 in the fresh row, the golden name is put in
+/// its place; any other difference is left for the comparison to report.
+fn accept_tied_tops(golden: &Value, fresh: &mut Value) {
+    let Some(cases) = fresh["cases"].as_array_mut() else {
+        return;
+    };
+    for (c, case) in cases.iter_mut().enumerate() {
+        let g = &golden["cases"][c];
+        let names: Vec<&str> = golden["data"][g["name"].as_str().unwrap_or("")]["names"]
+            .as_array()
+            .map(|a| a.iter().filter_map(Value::as_str).collect())
+            .unwrap_or_default();
+        let Some(rows) = case["rows"].as_array_mut() else {
+            continue;
+        };
+        for (r, row) in rows.iter_mut().enumerate() {
+            let (gt, ft) = (&g["rows"][r]["top_contributor"], &row["top_contributor"]);
+            if gt == ft {
+                continue;
+            }
+            let basis = row["basis"].as_str().unwrap_or("");
+            let v = fv(&row[format!("{basis}_rbc").as_str()]);
+            let at = |t: &Value| names.iter().position(|n| Some(*n) == t.as_str());
+            if let (Some(i), Some(j)) = (at(gt), at(ft))
+                && rel(v[i], v[j]) <= 1e-12
+            {
+                row["top_contributor"] = gt.clone();
+            }
+        }
+    }
+}
+
 #[test]
 fn golden_fixture_is_reproduced_by_its_script() {
     let py = std::env::var("DOORWATCH_PYTHON").unwrap_or_else(|_| {
@@ -354,15 +389,18 @@ fn golden_fixture_is_reproduced_by_its_script() {
         .status()
         .expect("run make_golden.py");
     assert!(status.success(), "make_golden.py failed");
-    let fresh: Value =
+    let mut fresh: Value =
         serde_json::from_str(&std::fs::read_to_string(&out).expect("read")).expect("parse");
     let _ = std::fs::remove_file(&out);
+    accept_tied_tops(golden(), &mut fresh);
     fn same(a: &Value, b: &Value, path: &str) {
         match (a, b) {
             (Value::Number(x), Value::Number(y)) => {
                 let (x, y) = (x.as_f64().expect("x"), y.as_f64().expect("y"));
+                // 1e-10: the near-degenerate case's VRE moves by 2e-12 between CPUs
+                // (BLAS kernels); the implementation is held to TOL = 1e-9 of it.
                 assert!(
-                    rel(x, y) <= 1e-12 || (x - y).abs() <= 1e-15,
+                    rel(x, y) <= 1e-10 || (x - y).abs() <= 1e-15,
                     "{path}: {x} vs {y}"
                 );
             }
