@@ -22,6 +22,13 @@
 //!   scatter scales with `a`, an incipient fault (small `a`) must lie close to the ray,
 //!   a severe one may scatter more — a class trained at 50–100 % severity recognises
 //!   faults at 15 %.
+//! - **Leave-one-out factor** (`loo_inflation`, off by default): instead of one
+//!   `class_inflation` for every class, each class's factor `k_f` is the smallest in
+//!   `[1, class_inflation]` at which each of its labelled operations, held out of the
+//!   class's fit (`m_f`, `C_f` refitted on the others), passes the rejection test below;
+//!   the largest over the held-out operations, times `loo_margin`, capped at
+//!   `class_inflation`. A class whose operations predict each other gets a tighter region
+//!   (fewer untrained faults taken in); docs/generalise.md measures what it trades.
 //!
 //! # Decision
 //!
@@ -67,6 +74,10 @@ pub struct ClassModel {
     pub scatter: Vec<f64>,
     /// Magnitudes of the training operations: min, median, max.
     pub training_magnitude: [f64; 3],
+    /// The factor on the scatter (`class_inflation`, or the leave-one-out one); absent
+    /// in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inflation: Option<f64>,
 }
 
 /// The healthy spread of one trained setting (or pooled).
@@ -186,7 +197,7 @@ impl TryFrom<ClassifierFile> for SignatureClassifier {
         for s in file.spreads.iter().chain(std::iter::once(&file.pooled)) {
             let mut row = Vec::new();
             for c in &file.classes {
-                row.push(table(&lr, &s.sd, c)?);
+                row.push(table(&lr, &s.sd, &c.direction, &c.scatter, &c.name)?);
             }
             tables.push(row);
         }
@@ -200,8 +211,15 @@ impl From<SignatureClassifier> for ClassifierFile {
     }
 }
 
-/// `W = Uᵀ L⁻¹` etc. for `S = D R D`, `L = D L_R`.
-fn table(lr: &DMatrix<f64>, sd: &[f64], c: &ClassModel) -> Result<Table, String> {
+/// `W = Uᵀ L⁻¹` etc. for `S = D R D`, `L = D L_R`, of the class `name` with mean
+/// direction `direction` and scatter `scatter` (`p × p` row-major).
+fn table(
+    lr: &DMatrix<f64>,
+    sd: &[f64],
+    direction: &[f64],
+    scatter: &[f64],
+    name: &str,
+) -> Result<Table, String> {
     let p = sd.len();
     let d = DMatrix::from_diagonal(&DVector::from_column_slice(sd));
     let l = &d * lr;
@@ -209,12 +227,12 @@ fn table(lr: &DMatrix<f64>, sd: &[f64], c: &ClassModel) -> Result<Table, String>
         .clone()
         .try_inverse()
         .ok_or_else(|| model_err("the healthy covariance is singular"))?;
-    let cm = DMatrix::from_row_slice(p, p, &c.scatter);
+    let cm = DMatrix::from_row_slice(p, p, scatter);
     let ct = &linv * cm * linv.transpose();
     let ct = (&ct + ct.transpose()) * 0.5;
     let eig = ct.symmetric_eigen();
     let w = eig.eigenvectors.transpose() * &linv;
-    let mu = &w * DVector::from_column_slice(&c.direction);
+    let mu = &w * DVector::from_column_slice(direction);
     let logdet_s = 2.0 * (0..p).map(|i| l[(i, i)].abs().ln()).sum::<f64>();
     let lambda: Vec<f64> = eig.eigenvalues.iter().map(|v| v.max(0.0)).collect();
     let mut wv = Vec::with_capacity(p * p);
@@ -224,7 +242,7 @@ fn table(lr: &DMatrix<f64>, sd: &[f64], c: &ClassModel) -> Result<Table, String>
         }
     }
     if wv.iter().chain(mu.iter()).any(|v| !v.is_finite()) || !logdet_s.is_finite() {
-        return Err(model_err(format!("class `{}`: non-finite tables", c.name)));
+        return Err(model_err(format!("class `{name}`: non-finite tables")));
     }
     Ok(Table {
         w: wv,
@@ -253,6 +271,147 @@ fn mean_sd(rows: &[&[f64]], p: usize) -> (Vec<f64>, Vec<f64>) {
         .map(|s| (s / (n - 1.0).max(1.0)).sqrt())
         .collect();
     (mean, sd)
+}
+
+/// One class's deviations from the healthy mean, with the setting of each.
+type ClassRows = [(Option<usize>, DVector<f64>)];
+
+/// Fits one class on `rows`: the mean direction `m` (scaled so that the magnitudes
+/// average 1, by five fixed-point rounds), the scatter per unit magnitude shrunk towards
+/// its diagonal by `shrinkage` (`p × p` row-major, not inflated), and the magnitudes.
+fn fit_class(
+    rows: &ClassRows,
+    s_solve: &impl Fn(Option<usize>, &DVector<f64>) -> DVector<f64>,
+    shrinkage: f64,
+) -> (DVector<f64>, Vec<f64>, Vec<f64>) {
+    let p = rows.first().map_or(0, |(_, x)| x.len());
+    let n = rows.len() as f64;
+    let mut m = rows.iter().fold(DVector::zeros(p), |acc, (_, x)| acc + x) / n;
+    let magnitudes = |m: &DVector<f64>| -> Vec<f64> {
+        rows.iter()
+            .map(|(q, x)| {
+                let sm = s_solve(*q, m);
+                (x.dot(&sm) / m.dot(&sm)).max(0.05)
+            })
+            .collect()
+    };
+    for _ in 0..5 {
+        let a = magnitudes(&m);
+        m = rows
+            .iter()
+            .zip(&a)
+            .fold(DVector::zeros(p), |acc, ((_, x), ai)| acc + x / *ai)
+            / n;
+    }
+    let a = magnitudes(&m);
+    let mut c = DMatrix::<f64>::zeros(p, p);
+    for ((_, x), ai) in rows.iter().zip(&a) {
+        let r = (x - &m * *ai) / *ai;
+        c += &r * r.transpose();
+    }
+    c /= (n - 1.0).max(1.0);
+    let mut scatter = vec![0.0; p * p];
+    for i in 0..p {
+        for j in 0..p {
+            let v = c[(i, j)];
+            scatter[i * p + j] = if i == j { v } else { (1.0 - shrinkage) * v };
+        }
+    }
+    (m, scatter, a)
+}
+
+/// The magnitude `â` of a class that maximises its likelihood for `y = W x` (the fixed
+/// point of the module's documentation), with the class scatter scaled by `k`; returns
+/// `(â, d²(â), Σ_j ln(1 + â² k λ_j))`.
+fn best_magnitude(y: &[f64], mu: &[f64], lam: &[f64], k: f64) -> (f64, f64, f64) {
+    let (num, den) = y
+        .iter()
+        .zip(mu)
+        .fold((0.0, 0.0), |(n, d), (y, m)| (n + y * m, d + m * m));
+    let mut a = (num / den).max(1e-3);
+    for _ in 0..12 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for ((y, m), l) in y.iter().zip(mu).zip(lam) {
+            let w = 1.0 / (1.0 + a * a * k * l);
+            num += w * y * m;
+            den += w * m * m;
+        }
+        let next = (num / den).max(1e-3);
+        let done = (next - a).abs() <= 1e-9 * a;
+        a = next;
+        if done {
+            break;
+        }
+    }
+    let (mut d2, mut ld) = (0.0, 0.0);
+    for ((y, m), l) in y.iter().zip(mu).zip(lam) {
+        let v = 1.0 + a * a * k * l;
+        let r = y - a * m;
+        d2 += r * r / v;
+        ld += v.ln();
+    }
+    (a, d2, ld)
+}
+
+/// The leave-one-out factor on a class's scatter: each row is held out, the class
+/// refitted on the others, and the smallest factor `k ∈ [1, class_inflation]` found
+/// (bisection on `ln k`) at which the held-out row's `d²` is within `threshold`; the
+/// largest over the rows, times `loo_margin`, capped at `class_inflation`. A class too
+/// small to hold a row out (fewer than 3) gets `class_inflation`.
+fn loo_inflation<'s>(
+    rows: &ClassRows,
+    s_solve: &impl Fn(Option<usize>, &DVector<f64>) -> DVector<f64>,
+    lr: &DMatrix<f64>,
+    spread_of: &impl Fn(Option<usize>) -> &'s HealthySpread,
+    config: &ClassifierConfig,
+    threshold: f64,
+) -> Result<f64, DiagnoseError> {
+    let kmax = config.class_inflation.max(1.0);
+    if rows.len() < 3 {
+        return Ok(kmax);
+    }
+    let mut need: f64 = 1.0;
+    let mut rest = Vec::with_capacity(rows.len() - 1);
+    for (i, (q, x)) in rows.iter().enumerate() {
+        rest.clear();
+        rest.extend(
+            rows.iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, r)| r.clone()),
+        );
+        let (m, c, _) = fit_class(&rest, s_solve, config.class_shrinkage);
+        let t = table(lr, &spread_of(*q).sd, m.as_slice(), &c, "held out").map_err(err)?;
+        let p = x.len();
+        let y: Vec<f64> = (0..p)
+            .map(|r| {
+                t.w[r * p..(r + 1) * p]
+                    .iter()
+                    .zip(x.iter())
+                    .map(|(a, b)| a * b)
+                    .sum()
+            })
+            .collect();
+        let d2 = |k: f64| best_magnitude(&y, &t.mu, &t.lambda, k).1;
+        if d2(1.0) <= threshold {
+            continue;
+        }
+        if d2(kmax) > threshold {
+            need = kmax;
+            break;
+        }
+        let (mut lo, mut hi) = (0.0_f64, kmax.ln());
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if d2(mid.exp()) > threshold {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        need = need.max(hi.exp());
+    }
+    Ok((need * config.loo_margin).min(kmax))
 }
 
 impl SignatureClassifier {
@@ -342,6 +501,8 @@ impl SignatureClassifier {
             let sol = lr.solve(&scaled);
             DVector::from_iterator(p, (0..p).map(|j| sol[j] / sd[j]))
         };
+        let threshold = chi2_quantile(p as f64, config.reject_confidence)
+            .map_err(|e| err(format!("rejection threshold: {e}")))?;
         let mut names: Vec<&str> = faults.iter().map(|(l, _)| *l).collect();
         names.sort_unstable();
         names.dedup();
@@ -361,47 +522,13 @@ impl SignatureClassifier {
             if rows.len() < config.min_class_size {
                 continue;
             }
-            let n = rows.len() as f64;
-            let mut m = rows.iter().fold(DVector::zeros(p), |acc, (_, x)| acc + x) / n;
-            let magnitudes = |m: &DVector<f64>| -> Vec<f64> {
-                rows.iter()
-                    .map(|(q, x)| {
-                        let sm = s_solve(*q, m);
-                        (x.dot(&sm) / m.dot(&sm)).max(0.05)
-                    })
-                    .collect()
+            let (m, c, a) = fit_class(&rows, &s_solve, config.class_shrinkage);
+            let inflation = if config.loo_inflation {
+                loo_inflation(&rows, &s_solve, &lr.l(), &spread_of, config, threshold)?
+            } else {
+                config.class_inflation
             };
-            for _ in 0..5 {
-                let a = magnitudes(&m);
-                m = rows
-                    .iter()
-                    .zip(&a)
-                    .fold(DVector::zeros(p), |acc, ((_, x), ai)| acc + x / *ai)
-                    / n;
-            }
-            let a = magnitudes(&m);
-            let resid: Vec<DVector<f64>> = rows
-                .iter()
-                .zip(&a)
-                .map(|((_, x), ai)| (x - &m * *ai) / *ai)
-                .collect();
-            let mut c = DMatrix::<f64>::zeros(p, p);
-            for r in &resid {
-                c += r * r.transpose();
-            }
-            c /= (n - 1.0).max(1.0);
-            let cs = config.class_shrinkage;
-            let mut scatter = vec![0.0; p * p];
-            for i in 0..p {
-                for j in 0..p {
-                    let v = if i == j {
-                        c[(i, j)]
-                    } else {
-                        (1.0 - cs) * c[(i, j)]
-                    };
-                    scatter[i * p + j] = config.class_inflation * v;
-                }
-            }
+            let scatter: Vec<f64> = c.iter().map(|v| inflation * v).collect();
             let mut sorted = a.clone();
             sorted.sort_by(f64::total_cmp);
             classes.push(ClassModel {
@@ -414,10 +541,9 @@ impl SignatureClassifier {
                     sorted[sorted.len() / 2],
                     sorted[sorted.len() - 1],
                 ],
+                inflation: Some(inflation),
             });
         }
-        let threshold = chi2_quantile(p as f64, config.reject_confidence)
-            .map_err(|e| err(format!("rejection threshold: {e}")))?;
         let file = ClassifierFile {
             features,
             spreads,
@@ -475,34 +601,8 @@ impl SignatureClassifier {
                 let row = &t.w[i * p..(i + 1) * p];
                 scratch.y[i] = row.iter().zip(&scratch.x).map(|(a, b)| a * b).sum();
             }
-            let (y, mu, lam) = (&scratch.y, &t.mu, &t.lambda);
-            let mut a = {
-                let (num, den) = (0..p).fold((0.0, 0.0), |(n, d), j| {
-                    (n + y[j] * mu[j], d + mu[j] * mu[j])
-                });
-                (num / den).max(1e-3)
-            };
-            for _ in 0..12 {
-                let (mut num, mut den) = (0.0, 0.0);
-                for j in 0..p {
-                    let w = 1.0 / (1.0 + a * a * lam[j]);
-                    num += w * y[j] * mu[j];
-                    den += w * mu[j] * mu[j];
-                }
-                let next = (num / den).max(1e-3);
-                let done = (next - a).abs() <= 1e-9 * a;
-                a = next;
-                if done {
-                    break;
-                }
-            }
-            let (mut d2, mut ld) = (0.0, t.logdet_s);
-            for j in 0..p {
-                let v = 1.0 + a * a * lam[j];
-                let r = y[j] - a * mu[j];
-                d2 += r * r / v;
-                ld += v.ln();
-            }
+            let (a, d2, ld) = best_magnitude(&scratch.y, &t.mu, &t.lambda, 1.0);
+            let ld = ld + t.logdet_s;
             let score = d2 + ld;
             per_class.push((d2, score));
             if best.is_none_or(|(_, s, _, _)| score < s) {
@@ -627,13 +727,21 @@ mod tests {
 
     fn fit(seed: u64) -> SignatureClassifier {
         let (h, f) = data(seed);
+        fit_on(&ClassifierConfig::default(), &h, &f)
+    }
+
+    fn fit_on(
+        config: &ClassifierConfig,
+        h: &[Vec<f64>],
+        f: &[(String, Vec<f64>)],
+    ) -> SignatureClassifier {
         let hr: Vec<Row<'_>> = h.iter().map(|z| Row { setting: None, z }).collect();
         let fr: Vec<(&str, Row<'_>)> = f
             .iter()
             .map(|(l, z)| (l.as_str(), Row { setting: None, z }))
             .collect();
         let names = (0..4).map(|k| format!("x{k}")).collect();
-        SignatureClassifier::fit(&ClassifierConfig::default(), names, &[], &hr, &fr).unwrap()
+        SignatureClassifier::fit(config, names, &[], &hr, &fr).unwrap()
     }
 
     #[test]
@@ -660,6 +768,49 @@ mod tests {
             serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
         assert_eq!(back, c);
         assert_eq!(back.classify(&[0.04, 0.04, 0.0, 0.0], None), Some(a));
+    }
+
+    /// Leave-one-out factors: within `[1, class_inflation]`; below the cap for classes
+    /// whose held-out operations the others predict; at the cap for a class with an
+    /// operation off its ray; every training operation passes the rejection test.
+    #[test]
+    fn leave_one_out_inflation_is_bounded_and_follows_the_held_out_operations() {
+        let config = ClassifierConfig {
+            loo_inflation: true,
+            ..ClassifierConfig::default()
+        };
+        let (h, mut f) = data(11);
+        let c = fit_on(&config, &h, &f);
+        for (k, class) in c.classes().iter().enumerate() {
+            let inf = class.inflation.unwrap();
+            assert!(
+                (1.0..config.class_inflation).contains(&inf),
+                "{}: {inf}",
+                class.name
+            );
+            for (l, z) in f.iter().filter(|(l, _)| *l == class.name) {
+                let r = c.classify(z, None).unwrap();
+                assert_eq!((r.best, r.unknown), (k, false), "{l} {z:?}: {r:?}");
+            }
+        }
+        // One operation of `a` with a large component no class has.
+        f.push(("a".to_string(), vec![0.15, 0.15, 0.0, 0.12]));
+        let c = fit_on(&config, &h, &f);
+        let a = c.classes().iter().find(|m| m.name == "a").unwrap();
+        assert_eq!(a.inflation, Some(config.class_inflation));
+        // Without the option every class gets class_inflation.
+        let plain = fit(11);
+        assert!(
+            plain
+                .classes()
+                .iter()
+                .all(|m| m.inflation == Some(ClassifierConfig::default().class_inflation))
+        );
+        let bad = ClassifierConfig {
+            loo_margin: 0.9,
+            ..ClassifierConfig::default()
+        };
+        assert!(bad.check().is_err());
     }
 
     #[test]

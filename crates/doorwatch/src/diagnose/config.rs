@@ -222,7 +222,15 @@ pub struct ClassifierConfig {
     pub class_shrinkage: f64,
     /// Factor on the class scatter covariance (a margin for the variability the few
     /// labelled operations do not show: 4 doubles its standard deviations). Default 4.
+    /// With `loo_inflation`, the largest factor a class may get.
     pub class_inflation: f64,
+    /// Calibrate each class's factor by leave-one-out instead of using `class_inflation`
+    /// for all: the smallest factor in `[1, class_inflation]` at which every labelled
+    /// operation of the class, held out of the class's fit, passes the rejection test,
+    /// times `loo_margin`. Default false.
+    pub loo_inflation: bool,
+    /// Margin on the leave-one-out factor (≥ 1). Default 1.5.
+    pub loo_margin: f64,
     /// Confidence level of the rejection test: a detected fault is `unknown` when its
     /// distance to the best class exceeds the χ²(p) quantile at this level (p = number
     /// of features). Default 0.999.
@@ -240,6 +248,8 @@ impl Default for ClassifierConfig {
             setting_pseudo_count: 10.0,
             class_shrinkage: 0.5,
             class_inflation: 4.0,
+            loo_inflation: false,
+            loo_margin: 1.5,
             reject_confidence: 0.999,
             min_class_size: 3,
         }
@@ -277,6 +287,12 @@ impl ClassifierConfig {
             return Err(cfg_err(
                 "classifier.class_inflation",
                 format!("{} must be a positive number", self.class_inflation),
+            ));
+        }
+        if !(self.loo_margin.is_finite() && self.loo_margin >= 1.0) {
+            return Err(cfg_err(
+                "classifier.loo_margin",
+                format!("{} must be a number ≥ 1", self.loo_margin),
             ));
         }
         if !(self.reject_confidence > 0.5 && self.reject_confidence < 1.0) {
