@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Re-trains every variant of a finished `bench/generalise/run.sh` with other signature
 # classifier settings and prints, per variant, the share of untrained faults answered
-# `unknown` and the smallest Table 7 cells of the incipient and standard sets (signature
-# method), then the worst and median over the variants. Reuses the run's datasets; the
+# `unknown`, the smallest Table 7 cells of the incipient and standard sets (signature
+# method) and the false alarms (healthy operations alarmed, %, the worse of the two
+# sets), then the worst and median over the variants. Reuses the run's datasets; the
 # variants' own results are left alone.
 #
 #   bench/generalise/sweep_classifier.sh KEY=VALUE ...     # [classifier] settings
@@ -47,9 +48,13 @@ for f in sorted(glob.glob(out + "/v0*.unknown.json")):
             r[s] = sum(map(sum, cells)) / sum(map(len, cells))
         else:
             r[s] = min(map(min, t))
+            # column 0 is `normal` (equal cells): false alarms, the worse of the two sets
+            fa = 100.0 - sum(row[0] for row in t) / len(t)
+            r["false_alarms"] = max(r.get("false_alarms", 0.0), fa)
     rows.append(r)
     print(n, " ".join(f"{k} {v:.1f}" for k, v in r.items()))
-for k in ["unknown", "incipient", "standard"]:
+for k in ["unknown", "incipient", "standard", "false_alarms"]:
     vals = [r[k] for r in rows]
-    print(f"{k}: worst {min(vals):.1f}, median {statistics.median(vals):.1f} over {len(vals)} variants")
+    worst = max(vals) if k == "false_alarms" else min(vals)
+    print(f"{k}: worst {worst:.1f}, median {statistics.median(vals):.1f} over {len(vals)} variants")
 PY
