@@ -49,6 +49,7 @@
 //! version with a message that says what to do.
 
 pub mod calibration;
+mod centroid;
 pub mod classifier;
 mod config;
 pub mod evaluate;
@@ -63,7 +64,8 @@ pub use crate::estimate::{OperationParams, StrokeParams};
 pub use calibration::{
     DoorSeries, FleetCalibration, TemperatureModel, fit_calibration, fit_temperature,
 };
-pub use classifier::{CentroidModel, ClassDecision, ClassModel, SignatureClassifier};
+pub use centroid::CentroidModel;
+pub use classifier::{ClassDecision, ClassModel, SignatureClassifier};
 pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,
     TrainConfig,

@@ -2,7 +2,8 @@
 //! [`Diagnosis`].
 
 use super::calibration::{FleetCalibration, TemperatureModel};
-use super::classifier::{CentroidModel, ClassifierScratch, SignatureClassifier};
+use super::centroid::CentroidModel;
+use super::classifier::{ClassifierScratch, SignatureClassifier};
 use super::config::{Method, PaperStrokes, TrainConfig};
 use super::reference::{Lookup, Reference};
 use super::signature::{Signature, SignatureScratch};

@@ -4,7 +4,8 @@
 use super::calibration::{
     DoorSeries, MIN_TEMPERATURE_OPERATIONS, TemperatureModel, fit_temperature,
 };
-use super::classifier::{CentroidModel, Row, SignatureClassifier};
+use super::centroid::CentroidModel;
+use super::classifier::{Row, SignatureClassifier};
 use super::config::{PaperStrokes, TrainConfig};
 use super::model::{
     DoorModel, FORMAT, FORMAT_VERSION, ModelFile, NORMAL, PaperModel, Scratch, SkippedOperation,
