@@ -1056,3 +1056,46 @@ fn persistence_filter_from_the_model() {
         "window of 4, oldest first: T F T F → 2 faults, then F T F F → 1"
     );
 }
+
+/// The leave-one-out scale of the SPE limit (`spe_cv`) against numpy refitting the PCA on
+/// every N − 1 rows (`tests/fixtures/pca/make_spe_cv.py` → `spe_cv.json`), and the limit
+/// it scales; without `spe_cv` the limit is the in-sample one and no scale is recorded.
+#[test]
+fn spe_cv_scale_matches_numpy_refits() {
+    let text = std::fs::read_to_string(fixture_dir().join("spe_cv.json")).expect("spe_cv.json");
+    let doc: Value = serde_json::from_str(&text).expect("parse spe_cv.json");
+    let names: Vec<String> = (0..6).map(|k| format!("x{k}")).collect();
+    for c in doc["cases"].as_array().expect("cases") {
+        let (train, m) = matrix(&c["train"]);
+        assert_eq!(m, 6);
+        let l = c["components"].as_u64().expect("components") as usize;
+        let cfg = PcaConfig {
+            components: Components::Fixed(l),
+            alpha: f(&c["alpha"]),
+            spe_cv: true,
+            ..PcaConfig::default()
+        };
+        let label = format!("n = {}, l = {l}", c["n"]);
+        let model = cfg.fit(&train, &names).expect("fit");
+        let scale = model.limit_details().spe_cv_scale.expect("scale recorded");
+        close(&format!("{label} scale"), scale, f(&c["scale"]));
+        close(
+            &format!("{label} SPE limit"),
+            model.limits().spe,
+            f(&c["spe_limit"]),
+        );
+        let plain = PcaConfig {
+            spe_cv: false,
+            ..cfg
+        }
+        .fit(&train, &names)
+        .expect("fit");
+        assert_eq!(plain.limit_details().spe_cv_scale, None);
+        close(
+            &format!("{label} in-sample SPE limit"),
+            plain.limits().spe,
+            f(&c["spe_limit_in_sample"]),
+        );
+        assert!(scale > 1.0, "{label}: {scale}");
+    }
+}

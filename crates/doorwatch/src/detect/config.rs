@@ -273,6 +273,7 @@ impl From<Persistence> for String {
 /// | `components` | `cpv:0.9` | rule for the number of components `l` ([`Components`]) |
 /// | `alpha` | `0.99` | confidence level of every limit, `0.5 < α < 1` |
 /// | `spe_limit` | `jm` | SPE limit method ([`SpeLimit`]) |
+/// | `spe_cv` | `false` | scale the SPE limit by the leave-one-out SPE of the training rows |
 /// | `t2_limit` | `f` | T² limit method ([`T2Limit`]) |
 /// | `rule` | `spe-or-t2` | alarm rule ([`AlarmRule`]) |
 /// | `zero_variance` | `error` | constant training columns ([`ZeroVariance`]) |
@@ -286,6 +287,10 @@ pub struct PcaConfig {
     pub alpha: f64,
     /// SPE limit method.
     pub spe_limit: SpeLimit,
+    /// Scale the SPE limit by `c = Σ SPE(held out) / Σ SPE(in sample) ≥ 1` of the
+    /// training rows, each held out of the fit in turn: a few rows' residual eigenvalues
+    /// understate a new row's residual variance ([`super::cv`]). Default false.
+    pub spe_cv: bool,
     /// T² limit method.
     pub t2_limit: T2Limit,
     /// Alarm rule.
@@ -302,6 +307,7 @@ impl Default for PcaConfig {
             components: Components::default(),
             alpha: 0.99,
             spe_limit: SpeLimit::Jm,
+            spe_cv: false,
             t2_limit: T2Limit::F,
             rule: AlarmRule::SpeOrT2,
             zero_variance: ZeroVariance::Error,

@@ -46,6 +46,7 @@
 
 mod components;
 mod config;
+mod cv;
 pub mod limits;
 mod model;
 mod persistence;

@@ -35,6 +35,10 @@ pub struct LimitDetails {
     pub t2_method: T2Limit,
     /// φ limit details (g_φ, h_φ).
     pub phi: PhiLimitInfo,
+    /// The leave-one-out factor on the residual eigenvalues of the SPE limit
+    /// ([`PcaConfig::spe_cv`]); absent when not used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spe_cv_scale: Option<f64>,
 }
 
 /// The serialised form (also the validated source of every derived quantity).
@@ -286,7 +290,14 @@ impl PcaConfig {
             });
         }
 
-        let spe = spe_limit(residual, self.alpha, self.spe_limit)?;
+        let spe_cv_scale = self
+            .spe_cv
+            .then(|| super::cv::spe_scale(data, m0, &kept, &mean, &std, &loadings, l));
+        let scaled: Vec<f64> = residual
+            .iter()
+            .map(|v| v * spe_cv_scale.unwrap_or(1.0))
+            .collect();
+        let spe = spe_limit(&scaled, self.alpha, self.spe_limit)?;
         if spe.fallback {
             warnings.push(format!(
                 "Jackson–Mudholkar SPE limit not usable (h0 = {:.4} < {}); used Box's g·χ²_h",
@@ -322,6 +333,7 @@ impl PcaConfig {
                 spe,
                 t2_method: self.t2_limit,
                 phi,
+                spe_cv_scale,
             },
             warnings,
         };

@@ -66,6 +66,11 @@ pub struct FitArgs {
     /// h0 < 0.01); `box` = Box's g·χ²_h.
     #[arg(long, default_value = "jm", value_parser = ["jm", "box"])]
     pub spe_limit: String,
+    /// Scale the SPE limit by the training rows' leave-one-out SPE over their in-sample
+    /// SPE (≥ 1): with few rows the residual eigenvalues understate a new row's residual
+    /// variance, and new healthy rows exceed the limit more often than 1 − α.
+    #[arg(long)]
+    pub spe_cv: bool,
     /// T² limit: `f` = l(N²−1)/(N(N−l))·F_α(l, N−l), for new observations; `beta` =
     /// (N−1)²/N·Beta_α(l/2, (N−l−1)/2), for the training rows themselves; `chi2` = χ²_l(α).
     #[arg(long, default_value = "f", value_parser = ["f", "beta", "chi2"])]
@@ -212,6 +217,7 @@ fn config_of(a: &FitArgs) -> anyhow::Result<PcaConfig> {
             .spe_limit
             .parse::<SpeLimit>()
             .map_err(anyhow::Error::msg)?,
+        spe_cv: a.spe_cv,
         t2_limit: a.t2_limit.parse::<T2Limit>().map_err(anyhow::Error::msg)?,
         rule: a.rule.parse::<AlarmRule>().map_err(anyhow::Error::msg)?,
         zero_variance: a
