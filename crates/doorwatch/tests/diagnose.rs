@@ -95,17 +95,18 @@ fn model_file_round_trips_and_refuses_other_versions() {
     }
     let text = std::fs::read_to_string(&path).unwrap();
     // The door model's own version comes first in the file (the PCA model's after).
-    let v9 = text.replacen("\"format_version\": 3", "\"format_version\": 9", 1);
+    let v9 = text.replacen("\"format_version\": 4", "\"format_version\": 9", 1);
     assert_ne!(v9, text);
     let e = DoorModel::from_json(&v9).unwrap_err().to_string();
     assert!(
         e.contains("format version 9") && e.contains("retrain"),
         "{e}"
     );
-    // Version 1 and 2 files (no fleet calibration, no trained temperature) still read.
-    for v in [1, 2] {
+    // Version 1 to 3 files (no fleet calibration, no trained temperature, no held-out
+    // training settings) still read.
+    for v in [1, 2, 3] {
         let old = text.replacen(
-            "\"format_version\": 3",
+            "\"format_version\": 4",
             &format!("\"format_version\": {v}"),
             1,
         );
@@ -117,6 +118,22 @@ fn model_file_round_trips_and_refuses_other_versions() {
             m.diagnose_with(&ops[0], &mut s)
         );
     }
+    // A file older than version 4 has no held-out settings: it was trained without them,
+    // and they read as off (a version 4 file without them gets the training defaults).
+    assert!(m.config().held_out_reference && m.config().pca.spe_cv);
+    let stripped = text
+        .replacen("\"held_out_reference\": true,", "", 1)
+        .replacen("\"spe_cv\": true,", "", 1);
+    assert_eq!(stripped.len() + 42, text.len(), "both settings stripped");
+    let v3 = DoorModel::from_json(&stripped.replacen(
+        "\"format_version\": 4",
+        "\"format_version\": 3",
+        1,
+    ))
+    .expect("version 3");
+    assert!(!v3.config().held_out_reference && !v3.config().pca.spe_cv);
+    let v4 = DoorModel::from_json(&stripped).expect("version 4");
+    assert!(v4.config().held_out_reference && v4.config().pca.spe_cv);
     let other = text.replacen("doorwatch-door-model", "doorwatch-pca", 1);
     let e = DoorModel::from_json(&other).unwrap_err().to_string();
     assert!(e.contains("not a doorwatch door model"), "{e}");

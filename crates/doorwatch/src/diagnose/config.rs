@@ -335,7 +335,8 @@ pub enum ReferenceMode {
 /// | `estimate` | [`EstimateConfig::default`] | stage 1 (the torque constant comes from the CLI or `dataset.toml`) |
 /// | `reference` | `per-setting` | healthy reference per open/close setting ([`ReferenceMode`]) |
 /// | `min_setting_size` | 5 | fewest healthy operations a setting needs for its own reference (fewer: pooled) |
-/// | `pca` | `cpv:0.9`, α = 0.999, `spe-or-t2` | stage 2 on the six offsets |
+/// | `held_out_reference` | true | the PCA's training offsets from a reference without the operation itself |
+/// | `pca` | `cpv:0.9`, α = 0.999, `spe-or-t2`, `spe_cv` | stage 2 on the six offsets |
 /// | `method` | `signature` | the method that fills `class` ([`Method`]) |
 /// | `classifier` | see [`ClassifierConfig`] | the `signature` method |
 /// | `signature` | 10 half-octave bands, 2–64 cycles/stroke | the residual order spectrum |
@@ -349,9 +350,17 @@ pub struct TrainConfig {
     pub reference: ReferenceMode,
     /// Fewest healthy operations of a setting for a reference of its own. Default 5.
     pub min_setting_size: usize,
+    /// Train the PCA on the healthy operations' offsets from their setting's reference
+    /// with the operation itself left out ([`super::reference::Reference::held_out_offsets`]), so that the
+    /// training rows scatter as a new operation's do (in sample, with ≈ 25 operations per
+    /// setting, they scatter ≈ 8 % less in variance). Default true; models of format
+    /// version 3 and older were trained without it.
+    pub held_out_reference: bool,
     /// PCA detection on the six offsets. Default: `cpv:0.9`, α = 0.999 (measured: false
     /// alarms ≤ 1 % on both simulators, where α = 0.99 with `spe-or-t2` gave 1.5–7 %),
-    /// rule `spe-or-t2` (eq. 17). A `[pca]` table that sets some keys keeps these
+    /// rule `spe-or-t2` (eq. 17), `spe_cv` on (the SPE limit scaled by the training rows'
+    /// leave-one-out SPE: on 20 physics variants of the independent simulator the worst
+    /// false-alarm rate 1.5 → 1.0 %, docs/generalise.md). A `[pca]` table that sets some keys keeps these
     /// defaults for the others (not [`PcaConfig::default`]'s α = 0.99).
     #[serde(deserialize_with = "pca_with_train_defaults")]
     pub pca: PcaConfig,
@@ -371,8 +380,10 @@ impl Default for TrainConfig {
             estimate: EstimateConfig::default(),
             reference: ReferenceMode::PerSetting,
             min_setting_size: 5,
+            held_out_reference: true,
             pca: PcaConfig {
                 alpha: 0.999,
+                spe_cv: true,
                 rule: AlarmRule::SpeOrT2,
                 ..PcaConfig::default()
             },

@@ -19,9 +19,14 @@ use std::path::Path;
 /// The `format` field of a door-model file.
 pub const FORMAT: &str = "doorwatch-door-model";
 /// The model-file version this build writes. Version 2 added the optional fleet
-/// calibration, version 3 the optional temperature model of the training set; files of
-/// versions 1 and 2 (without them) are read as they are.
-pub const FORMAT_VERSION: u32 = 3;
+/// calibration, version 3 the optional temperature model of the training set, version 4
+/// the held-out training settings `held_out_reference` and `pca.spe_cv` (on by default);
+/// files of versions 1 to 3 are read as they are, those two settings off as they were
+/// trained.
+pub const FORMAT_VERSION: u32 = 4;
+/// The first model-file version whose configuration has `held_out_reference` and
+/// `pca.spe_cv`.
+const HELD_OUT_VERSION: u64 = 4;
 /// The oldest model-file version this build reads.
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
@@ -329,7 +334,7 @@ impl DoorModel {
             path: path.map(Path::to_path_buf),
             message,
         };
-        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+        let mut value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
             bad(format!(
                 "not a JSON document (line {}, column {}: {e})",
                 e.line(),
@@ -369,6 +374,9 @@ impl DoorModel {
                 )));
             }
             None => return Err(bad("has no valid `format_version` field".into())),
+        }
+        if value.get("format_version").and_then(|v| v.as_u64()) < Some(HELD_OUT_VERSION) {
+            older_settings_off(&mut value);
         }
         let file: ModelFile = serde_path_to_error::deserialize(value).map_err(|e| {
             bad(format!(
@@ -766,5 +774,20 @@ impl Diagnoser for DoorModel {
             Ok(mut s) => self.diagnose_with(op, &mut s),
             Err(_) => self.diagnose_with(op, &mut Scratch::new()),
         })
+    }
+}
+
+/// A model file older than [`HELD_OUT_VERSION`] was trained without the held-out
+/// settings: they are set off (today's defaults are on), so that what the model's
+/// configuration refits later (a fleet calibration) is fitted as it was.
+fn older_settings_off(value: &mut serde_json::Value) {
+    if let Some(config) = value.get_mut("config").and_then(|c| c.as_object_mut()) {
+        config
+            .entry("held_out_reference")
+            .or_insert(serde_json::Value::Bool(false));
+        if let Some(pca) = config.get_mut("pca").and_then(|p| p.as_object_mut()) {
+            pca.entry("spe_cv")
+                .or_insert(serde_json::Value::Bool(false));
+        }
     }
 }

@@ -204,6 +204,24 @@ impl Reference {
         std::array::from_fn(|k| x[k] / r[k] - 1.0)
     }
 
+    /// The offsets of a healthy *training* operation `x` from its setting's reference
+    /// with `x` itself left out: `r' = (n r − x)/(n − 1)` for a reference of `n ≥ 2`
+    /// operations. A training operation is part of its own reference, so its in-sample
+    /// offset scatters by `(1 − 1/n)` of a new operation's `(1 + 1/n)`; held out, by
+    /// `1 + 1/(n − 1)`. Other lookups, or `n < 2`: [`Reference::offsets`].
+    pub fn held_out_offsets(&self, lk: Lookup, x: &[f64; 6]) -> [f64; 6] {
+        let s = match lk {
+            Lookup::Exact(i) => &self.settings[i],
+            Lookup::Pooled => &self.pooled,
+            _ => return self.offsets(lk, x),
+        };
+        if s.operations < 2 {
+            return self.offsets(lk, x);
+        }
+        let n = s.operations as f64;
+        std::array::from_fn(|k| x[k] / ((n * s.params[k] - x[k]) / (n - 1.0)) - 1.0)
+    }
+
     /// The trained settings, s.
     pub fn trained_settings(&self) -> Vec<f64> {
         self.settings.iter().filter_map(|s| s.profile_s).collect()
@@ -247,5 +265,28 @@ mod tests {
         let pooled = Reference::fit(ReferenceMode::Pooled, 2, &rows, 0);
         assert_eq!(pooled.lookup(3.0), Lookup::Pooled);
         assert_eq!(pooled.pooled.operations, 7);
+    }
+
+    /// A training operation's offset from the mean of the *other* operations of its
+    /// setting: `x / ((n r − x)/(n − 1)) − 1`; unseen settings keep the plain offset.
+    #[test]
+    fn held_out_offsets_leave_the_operation_out() {
+        let rows: Vec<_> = [2.5, 2.5, 2.5, 4.0, 4.0]
+            .iter()
+            .zip([1.0, 3.0, 5.0, 8.0, 8.0])
+            .map(|(&p, v)| row(p, v))
+            .collect();
+        let r = Reference::fit(ReferenceMode::PerSetting, 2, &rows, 0);
+        // Setting 2.5 s: mean 3; without x = 1 the others' mean is 4.
+        let off = r.held_out_offsets(Lookup::Exact(0), &[1.0; 6]);
+        assert!((off[0] - (1.0 / 4.0 - 1.0)).abs() < 1e-15);
+        let off = r.held_out_offsets(Lookup::Exact(0), &[5.0; 6]);
+        assert!((off[5] - (5.0 / 2.0 - 1.0)).abs() < 1e-15);
+        let lk = r.lookup(3.0);
+        assert_eq!(r.held_out_offsets(lk, &[3.0; 6]), r.offsets(lk, &[3.0; 6]));
+        let pooled = Reference::fit(ReferenceMode::Pooled, 2, &rows, 0);
+        // Pooled: mean 5 over 5 operations; without x = 1 the others' mean is 6.
+        let off = pooled.held_out_offsets(Lookup::Pooled, &[1.0; 6]);
+        assert!((off[2] - (1.0 / 6.0 - 1.0)).abs() < 1e-15);
     }
 }

@@ -96,7 +96,17 @@ impl TrainConfig {
             .filter(|p| p.1 == NORMAL)
             .map(|p| p.3)
             .collect();
-        let pca = fit_pca(&tools.config, &hoff, &mut summary)?;
+        let pca_rows: Vec<[f64; 6]> = if self.held_out_reference {
+            prepared
+                .iter()
+                .zip(&good)
+                .filter(|(p, _)| p.1 == NORMAL)
+                .map(|(p, g)| reference.held_out_offsets(p.2, &g.2.params().to_array()))
+                .collect()
+        } else {
+            hoff.clone()
+        };
+        let pca = fit_pca(&tools.config, &pca_rows, &mut summary)?;
         let temperature = fit_training_temperature(ops, &prepared, &mut summary);
         let classes = trained_classes(&tools.config, &mut summary);
         let trained = |l: &str| classes.iter().skip(1).any(|c| c == l);
