@@ -33,13 +33,17 @@ def test_diagnose_history_equals_the_cli(data, fleet, calibrate):
     assert list(df.columns) == dw.History.columns()
     assert_same(df, want, extra_text=TEXT_HISTORY)
     # Door by door (each door's rows together), each door in time order, commissioning
-    # first; with the fleet calibration the doors go on to monitoring.
+    # first; with the fleet calibration every door goes on to monitoring, without it a
+    # door is accepted only where the rig model's own limits hold it: later, if at all.
     doors = df["door_id"].tolist()
     assert [d for k, d in enumerate(doors) if k == 0 or doors[k - 1] != d] == sorted(set(doors), key=doors.index)
     for _, g in df.groupby("door_id", sort=False):
         assert g["started_at"].is_monotonic_increasing
         assert g["door_state"].iloc[0] == "commissioning"
-    assert (df["door_state"] == "monitoring").any() == calibrate
+    if calibrate:
+        assert set(df.loc[df["door_state"] == "monitoring", "door_id"]) == set(doors)
+        off = model.diagnose_history(fleet / "a", calibrate=False).to_pandas()
+        assert (off["door_state"] == "monitoring").sum() < (df["door_state"] == "monitoring").sum()
 
 
 def test_bad_arguments_and_a_non_history_are_clear_errors(data, fleet):

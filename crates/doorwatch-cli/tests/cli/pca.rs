@@ -638,3 +638,39 @@ fn show_prints_the_model_and_help_teaches() {
         .stdout_has("--door-column")
         .stdout_has("jsonl");
 }
+
+/// `--spe-cv` scales the SPE limit by the training rows' leave-one-out SPE (> 1 with 60
+/// rows), records the scale in the model file, and leaves the T² limit alone.
+#[test]
+fn spe_cv_raises_the_spe_limit_and_is_recorded() {
+    let dir = TempDir::new("pca-spe-cv");
+    door_csvs(&dir);
+    let fit = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "pca".to_string(),
+            "fit".into(),
+            p(dir.join("train.csv")),
+            "--out".into(),
+            p(dir.join(out)),
+            "--components".into(),
+            "fixed:2".into(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        doorwatch(args).success();
+        let text = std::fs::read_to_string(dir.join(out)).expect("model");
+        serde_json::from_str::<Value>(&text).expect("model json")
+    };
+    let plain = fit("plain.json", &[]);
+    let cv = fit("cv.json", &["--spe-cv"]);
+    let scale = cv["limit_details"]["spe_cv_scale"]
+        .as_f64()
+        .expect("scale recorded");
+    assert!(plain["limit_details"].get("spe_cv_scale").is_none());
+    assert!(scale > 1.0, "{scale}");
+    let (a, b) = (
+        cv["limits"]["spe"].as_f64().expect("spe"),
+        plain["limits"]["spe"].as_f64().expect("spe"),
+    );
+    assert!(a > b, "SPE limit {a} with --spe-cv, {b} without");
+    assert_eq!(cv["limits"]["t2"], plain["limits"]["t2"]);
+}

@@ -22,6 +22,12 @@
 //!    default α = 0.999 and the eq. (17) rule `spe-or-t2`: at α = 0.99 the two limits
 //!    together gave 1.5–7 % false alarms on healthy test data of both simulators, at 0.999
 //!    0–1 %, with every fault of the test sets still detected.
+//!    The limits are fitted for new operations, not for the training ones: the PCA's rows
+//!    are each healthy operation's offsets from its setting's reference without itself
+//!    ([`Reference::held_out_offsets`], `held_out_reference`), and the SPE limit is
+//!    scaled by the rows' leave-one-out SPE (`[pca] spe_cv`). On 20 physics variants of
+//!    the independent simulator they took the worst false-alarm rate from 1.5 to 1.0 %
+//!    (docs/generalise.md).
 //! 5. **Identification**, every method trained (see [`Method`]); the labelled fault
 //!    operations only, as NOTES.md explains (PCA decides whether, identification which):
 //!    - `signature` (default, [`classifier`]): offsets + residual order spectrum
