@@ -265,11 +265,15 @@ pub(crate) fn print_model_summary(model: &DoorModel, out: &std::path::Path) {
     let pca = model.pca();
     let lim = pca.limits();
     println!(
-        "  PCA: {} of 6 components, α = {}, rule {}; limits SPE {:.3}, T² {:.3}, φ {:.3}",
+        "  PCA: {} of 6 components, α = {}, rule {}; limits SPE {:.3}{}, T² {:.3}, φ {:.3}",
         pca.components(),
         pca.config().alpha,
         pca.rule(),
         lim.spe,
+        pca.limit_details()
+            .spe_cv_scale
+            .map(|c| format!(" (× {c:.2}, leave-one-out)"))
+            .unwrap_or_default(),
         lim.t2,
         lim.phi
     );

@@ -59,6 +59,7 @@ fn experiment() -> &'static Experiment {
         doorwatch(["train", &e.train(), "--out", &e.model()])
             .success()
             .stdout_has("classes: normal, roller, nut")
+            .stdout_has("leave-one-out)")
             .stdout_has("wrote");
         e
     })
@@ -290,6 +291,8 @@ fn bad_models_and_options_give_clear_errors() {
         .success()
         .stdout_has("method = \"signature\"")
         .stdout_has("[pca]")
+        .stdout_has("held_out_reference = true")
+        .stdout_has("spe_cv = true")
         .stdout_has("[classifier]");
 }
 
