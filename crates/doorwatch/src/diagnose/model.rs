@@ -357,9 +357,12 @@ impl DoorModel {
                 ));
             }
         }
-        match value.get("format_version").and_then(|v| v.as_u64()) {
+        let version = match value.get("format_version").and_then(|v| v.as_u64()) {
             Some(v)
-                if (u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION)).contains(&v) => {}
+                if (u64::from(OLDEST_FORMAT_VERSION)..=u64::from(FORMAT_VERSION)).contains(&v) =>
+            {
+                v
+            }
             Some(v) => {
                 return Err(bad(format!(
                     "door-model format version {v}, but this doorwatch ({}) reads versions \
@@ -374,8 +377,8 @@ impl DoorModel {
                 )));
             }
             None => return Err(bad("has no valid `format_version` field".into())),
-        }
-        if value.get("format_version").and_then(|v| v.as_u64()) < Some(HELD_OUT_VERSION) {
+        };
+        if version < HELD_OUT_VERSION {
             older_settings_off(&mut value);
         }
         let file: ModelFile = serde_path_to_error::deserialize(value).map_err(|e| {

@@ -96,17 +96,19 @@ impl TrainConfig {
             .filter(|p| p.1 == NORMAL)
             .map(|p| p.3)
             .collect();
-        let pca_rows: Vec<[f64; 6]> = if self.held_out_reference {
-            prepared
+        let held_out: Vec<[f64; 6]>;
+        let pca_rows: &[[f64; 6]] = if self.held_out_reference {
+            held_out = prepared
                 .iter()
                 .zip(&good)
                 .filter(|(p, _)| p.1 == NORMAL)
                 .map(|(p, g)| reference.held_out_offsets(p.2, &g.2.params().to_array()))
-                .collect()
+                .collect();
+            &held_out
         } else {
-            hoff.clone()
+            &hoff
         };
-        let pca = fit_pca(&tools.config, &pca_rows, &mut summary)?;
+        let pca = fit_pca(&tools.config, pca_rows, &mut summary)?;
         let temperature = fit_training_temperature(ops, &prepared, &mut summary);
         let classes = trained_classes(&tools.config, &mut summary);
         let trained = |l: &str| classes.iter().skip(1).any(|c| c == l);
