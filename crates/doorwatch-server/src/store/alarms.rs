@@ -3,15 +3,15 @@
 //! is ordered with the operations), and the queries list them. The rules are
 //! [`doorwatch::door::alarm`]'s.
 
+use super::alarm_action::{answer, forget_if_inactive, transition};
 use super::book::DoorBook;
 use super::error::{BatchError, StoreError};
+use super::operation_row::OperationRow;
 use super::reads::SqliteReads;
 use super::views::{AlarmQuery, AlarmRecord, AlarmSeverity, Change};
-use super::write::{finite, step_err};
-use super::writer::Reply;
+use super::write::step_err;
+use super::writer::{AlarmWork, JobResult};
 use crate::time::format_rfc3339_ms;
-use doorwatch::diagnose::Diagnosis;
-use doorwatch::door::DoorReport;
 use doorwatch::door::alarm::{AlarmAction, AlarmState, opens_alarm};
 use rusqlite::{OptionalExtension, Transaction, params};
 use std::path::Path;
@@ -61,29 +61,27 @@ fn alarm_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<AlarmRecord> {
     })
 }
 
-/// Counts a fault verdict of `door_id` (operation `seq`, started `at_ms`) on the door's
-/// active alarm, or opens one. Returns the alarm's id; the operation row gets it too.
-#[allow(clippy::too_many_arguments)]
+/// Counts the fault verdict of operation `seq` of `door_id` (its values in `row`) on
+/// the door's active alarm, or opens one. Returns the alarm's id; the operation row gets
+/// it too.
 pub(crate) fn count_fault(
     tx: &Transaction<'_>,
     path: &Path,
     door_id: &str,
     seq: i64,
-    at_ms: i64,
-    d: &Diagnosis,
-    report: Option<&DoorReport>,
+    row: &OperationRow,
     book: &mut DoorBook,
 ) -> Result<i64, BatchError> {
     let e = |step: &'static str| step_err(path, step);
     let active = book.active_alarm(tx, door_id)?;
     let id = match active {
-        Some(id) if !opens_alarm(d.verdict, true) => {
+        Some(id) if !opens_alarm(row.diagnosis.verdict, true) => {
             tx.prepare_cached(
                 "UPDATE alarms SET faults = faults + 1, last_seq = max(last_seq, ?2),
                     last_ms = max(last_ms, ?3) WHERE alarm_id = ?1",
             )
             .map_err(e("prepare"))?
-            .execute(params![id, seq, at_ms])
+            .execute(params![id, seq, row.at_ms])
             .map_err(e("count fault on alarm"))?;
             id
         }
@@ -97,14 +95,14 @@ pub(crate) fn count_fault(
             .execute(params![
                 door_id,
                 seq,
-                at_ms,
-                d.class,
-                finite(d.spe),
-                finite(d.t2),
-                finite(d.phi),
-                finite(report.and_then(|r| r.health_index)),
-                finite(report.and_then(|r| r.trend)),
-                report.is_some_and(|r| r.trend_alarm),
+                row.at_ms,
+                row.diagnosis.class,
+                row.spe,
+                row.t2,
+                row.phi,
+                row.health_index,
+                row.trend,
+                row.trend_alarm,
             ])
             .map_err(e("open alarm"))?;
             let id = tx.last_insert_rowid();
@@ -119,34 +117,17 @@ pub(crate) fn count_fault(
     Ok(id)
 }
 
-/// The state `action` moves `alarm` to, or the refusal (409) when its state does not
-/// allow it (either backend).
-pub(crate) fn transition(
-    alarm: &AlarmRecord,
-    action: &AlarmAction,
-) -> Result<AlarmState, StoreError> {
-    action
-        .apply(alarm.state)
-        .map_err(|t| StoreError::Transition {
-            alarm_id: alarm.alarm_id,
-            message: t.to_string(),
-        })
-}
-
 /// A maintainer's action on an alarm: 404 when there is no such alarm, 409 when its
 /// state does not allow the action.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn act(
     tx: &Transaction<'_>,
     path: &Path,
-    alarm_id: i64,
-    action: &AlarmAction,
-    note: Option<&str>,
-    by: Option<&str>,
+    a: &AlarmWork,
     now: i64,
     book: &mut DoorBook,
-) -> Result<Result<Reply, StoreError>, BatchError> {
+) -> JobResult {
     let e = |step: &'static str| step_err(path, step);
+    let alarm_id = a.alarm_id;
     let read = |tx: &Transaction<'_>| {
         tx.prepare_cached(&format!(
             "SELECT {ALARM_COLUMNS} FROM alarms WHERE alarm_id = ?1"
@@ -154,16 +135,13 @@ pub(crate) fn act(
         .query_row([alarm_id], alarm_row)
         .optional()
     };
-    let Some(alarm) = read(tx).map_err(e("read alarm"))? else {
-        return Ok(Err(StoreError::NotFound {
-            what: format!("alarm {alarm_id}"),
-        }));
-    };
-    let to = match transition(&alarm, action) {
-        Ok(s) => s,
+    let found = read(tx).map_err(e("read alarm"))?;
+    let (alarm, to) = match transition(alarm_id, found, &a.action) {
+        Ok(t) => t,
         Err(refused) => return Ok(Err(refused)),
     };
-    match action {
+    let (by, note) = (a.by.as_deref(), a.note.as_deref());
+    match &a.action {
         AlarmAction::Acknowledge => tx
             .prepare_cached(
                 "UPDATE alarms SET state = ?2, acknowledged_by = ?3, acknowledged_ms = ?4
@@ -187,17 +165,8 @@ pub(crate) fn act(
             ]),
     }
     .map_err(e("update alarm"))?;
-    if !to.is_active() && book.active_alarm(tx, &alarm.door_id)? == Some(alarm_id) {
-        book.set_active(&alarm.door_id, None);
-    }
-    match read(tx).map_err(e("read alarm"))? {
-        Some(a) => Ok(Ok(Reply::Alarm(Box::new(a)))),
-        None => Err(BatchError::Corrupt {
-            path: path.to_path_buf(),
-            what: format!("alarm {alarm_id}"),
-            message: "vanished while it was changed".into(),
-        }),
-    }
+    forget_if_inactive(tx, book, &alarm, to)?;
+    answer(path, alarm_id, read(tx).map_err(e("read alarm"))?)
 }
 
 impl SqliteReads {

@@ -18,8 +18,12 @@
 //! - [`views`]: the rows handed out (serde types), backend-independent;
 //! - `writer`: the writer thread and its group commit, which knows no SQL;
 //! - `write`: one batch as one SQLite transaction (operation, samples, door summary);
+//! - `operation_row`: what both backends store of a new operation (its judgement and
+//!   the values of its rows), and the answers of its write;
 //! - `book`: the writer's cache of door states and active alarms ([`PerDoor`] judges);
 //! - `alarms`, `events`: alarm records and maintenance events (writes and reads);
+//! - `alarm_action`: a maintainer's action on an alarm as both backends judge and
+//!   answer it;
 //! - [`rejected`]: dead letters (refused messages, bounded; writes and reads);
 //! - [`export`]: closed alarms' operations as a labelled training set;
 //! - [`tokens`]: API tokens (hashed secrets);
@@ -32,6 +36,7 @@
 //! [`Store`]'s public methods and [`Reads`] (reached through `Store`) are the whole
 //! interface the service uses (submit, close, `last_seq`, `commits`, and the queries).
 
+mod alarm_action;
 mod alarms;
 mod book;
 pub mod codec;
@@ -39,6 +44,7 @@ pub mod error;
 mod events;
 pub mod export;
 pub mod fingerprint;
+mod operation_row;
 pub mod pg;
 pub mod prune;
 mod queries;
@@ -258,12 +264,13 @@ impl Store {
         origin: Origin,
         samples: Option<StoredSamples>,
     ) -> Answer {
-        self.writer.submit(writer::Work::Operation {
+        let work = writer::OperationWork {
             op,
             judgement: Some(Box::new(judgement)),
             origin,
             samples,
-        })
+        };
+        self.writer.submit(writer::Work::Operation(work))
     }
 
     /// Queues a maintenance event (ordered with the operations).
@@ -279,12 +286,13 @@ impl Store {
         note: Option<String>,
         by: Option<String>,
     ) -> Answer {
-        self.writer.submit(writer::Work::Alarm {
+        let work = writer::AlarmWork {
             alarm_id,
             action,
             note,
             by,
-        })
+        };
+        self.writer.submit(writer::Work::Alarm(work))
     }
 
     /// Queues one retention step (ordered with the writes); answers [`Reply::Pruned`].

@@ -11,7 +11,7 @@ use super::views::{
     StoredLimits, Totals,
 };
 use crate::time::format_rfc3339_ms;
-use doorwatch::diagnose::{Diagnosis, Verdict};
+use doorwatch::diagnose::Verdict;
 use rusqlite::{Connection, OpenFlags, OptionalExtension, params};
 use std::sync::Mutex;
 
@@ -125,13 +125,13 @@ impl SqliteReads {
         door_id: &str,
         q: OpsQuery,
     ) -> Result<Vec<OperationSummary>, StoreError> {
-        let order = if q.latest { "DESC" } else { "ASC" };
         let text = format!(
             "SELECT {SUMMARY_COLUMNS} FROM operations o
              WHERE door_id = ?1 AND seq > ?2 AND received_ms >= ?3
-             ORDER BY seq {order} LIMIT ?4"
+             ORDER BY seq {} LIMIT ?4",
+            q.seq_order()
         );
-        let mut rows = self.read(|c| {
+        let rows = self.read(|c| {
             let mut st = c.prepare_cached(&text)?;
             let rows = st.query_map(
                 params![
@@ -144,10 +144,7 @@ impl SqliteReads {
             )?;
             rows.collect::<rusqlite::Result<Vec<_>>>()
         })?;
-        if q.latest {
-            rows.reverse();
-        }
-        Ok(rows)
+        Ok(q.oldest_first(rows))
     }
 
     /// One operation in full, or `None` if it is not stored.
@@ -183,16 +180,10 @@ impl SqliteReads {
             what: format!("{door_id}/{operation_id}"),
             message,
         };
-        let diagnosis: Diagnosis =
-            serde_json::from_str(&diag).map_err(|e| corrupt(format!("diagnosis: {e}")))?;
-        let samples = StoredSamples::from_columns(open_n, close_n, data, codec)
-            .map(|s| s.strokes().map_err(corrupt))
-            .transpose()?;
-        Ok(Some(OperationDetail {
-            summary,
-            diagnosis,
-            samples,
-        }))
+        let samples = StoredSamples::from_columns(open_n, close_n, data, codec);
+        OperationDetail::from_stored(summary, &diag, samples)
+            .map(Some)
+            .map_err(corrupt)
     }
 }
 
@@ -202,17 +193,11 @@ const SUMMARY_COLUMNS: &str = "o.seq, o.door_id, o.operation_id, o.received_ms, 
     o.j_c, o.alpha_c, o.beta_c, o.j_o, o.alpha_o, o.beta_o, o.top_contributor,
     o.started_ms, o.late, o.alarm_id, o.door_report";
 
+/// The stored verdict in column `col` ([`super::views::verdict_of`]).
 fn verdict_of(s: &str, col: usize) -> rusqlite::Result<Verdict> {
-    match s {
-        "healthy" => Ok(Verdict::Healthy),
-        "fault" => Ok(Verdict::Fault),
-        "undetermined" => Ok(Verdict::Undetermined),
-        other => Err(rusqlite::Error::FromSqlConversionFailure(
-            col,
-            rusqlite::types::Type::Text,
-            format!("unknown verdict `{other}`").into(),
-        )),
-    }
+    super::views::verdict_of(s).map_err(|message| {
+        rusqlite::Error::FromSqlConversionFailure(col, rusqlite::types::Type::Text, message.into())
+    })
 }
 
 fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
@@ -224,12 +209,6 @@ fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
         r.get(20)?,
         r.get(21)?,
     ];
-    let params = match p {
-        [Some(a), Some(b), Some(c), Some(d), Some(e), Some(f)] => {
-            Some(SixParams::from_array([a, b, c, d, e, f]))
-        }
-        _ => None,
-    };
     Ok(OperationSummary {
         seq: r.get(0)?,
         door_id: r.get(1)?,
@@ -249,7 +228,7 @@ fn summary_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<OperationSummary> {
             t2: r.get(14)?,
             phi: r.get(15)?,
         },
-        params,
+        params: SixParams::from_stored(p),
         top_contributor: r.get(22)?,
         started_at: r.get::<_, Option<i64>>(23)?.map(format_rfc3339_ms),
         late: r.get(24)?,

@@ -1,6 +1,8 @@
 //! What the store hands out: the rows of the API and the dashboard as serde types, and
-//! the answers of a write. Nothing here knows SQL.
+//! the answers of a write; and turning stored values into them, for either backend.
+//! Nothing here runs SQL.
 
+use super::codec::StoredSamples;
 use doorwatch::Strokes;
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::{Diagnosis, OperationParams, Verdict};
@@ -74,6 +76,17 @@ impl SixParams {
         }
     }
 
+    /// From the six stored columns in Table 2 order: `None` unless all six are stored
+    /// (either backend).
+    pub(crate) fn from_stored(p: [Option<f64>; 6]) -> Option<Self> {
+        match p {
+            [Some(a), Some(b), Some(c), Some(d), Some(e), Some(f)] => {
+                Some(SixParams::from_array([a, b, c, d, e, f]))
+            }
+            _ => None,
+        }
+    }
+
     /// The values in Table 2 order.
     pub fn to_array(&self) -> [f64; 6] {
         [
@@ -144,6 +157,16 @@ pub struct OperationSummary {
     pub door: Option<DoorReport>,
 }
 
+/// A stored verdict (`healthy`, `fault` or `undetermined`; either backend).
+pub(crate) fn verdict_of(s: &str) -> Result<Verdict, String> {
+    match s {
+        "healthy" => Ok(Verdict::Healthy),
+        "fault" => Ok(Verdict::Fault),
+        "undetermined" => Ok(Verdict::Undetermined),
+        other => Err(format!("unknown verdict `{other}`")),
+    }
+}
+
 /// A door with its latest verdict and counts (`GET /api/v1/doors`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DoorSummary {
@@ -197,6 +220,25 @@ pub struct OperationDetail {
     pub samples: Option<Strokes>,
 }
 
+impl OperationDetail {
+    /// The detail of the operation `summary` from its stored diagnosis JSON and samples
+    /// (either backend); the error says what is corrupt.
+    pub(crate) fn from_stored(
+        summary: OperationSummary,
+        diagnosis: &str,
+        samples: Option<StoredSamples>,
+    ) -> Result<OperationDetail, String> {
+        let diagnosis: Diagnosis =
+            serde_json::from_str(diagnosis).map_err(|e| format!("diagnosis: {e}"))?;
+        let samples = samples.map(|s| s.strokes()).transpose()?;
+        Ok(OperationDetail {
+            summary,
+            diagnosis,
+            samples,
+        })
+    }
+}
+
 /// The result of writing one operation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Written {
@@ -239,6 +281,22 @@ pub struct OpsQuery {
     /// True: the most recent `limit` rows (still listed oldest first); false: the first
     /// `limit` rows after the cursor.
     pub latest: bool,
+}
+
+impl OpsQuery {
+    /// The order of `seq` the rows are read in: `"DESC"` for the latest `limit` rows,
+    /// else `"ASC"` (then listed by [`OpsQuery::oldest_first`]).
+    pub(crate) fn seq_order(&self) -> &'static str {
+        if self.latest { "DESC" } else { "ASC" }
+    }
+
+    /// `rows` read in [`OpsQuery::seq_order`], oldest first.
+    pub(crate) fn oldest_first(&self, mut rows: Vec<OperationSummary>) -> Vec<OperationSummary> {
+        if self.latest {
+            rows.reverse();
+        }
+        rows
+    }
 }
 
 /// Who changed an alarm, and when.

@@ -5,25 +5,17 @@
 //! the stored copy; a different one under a stored id is a conflict. Any other failure
 //! fails the whole batch: the transaction is dropped, so it is rolled back.
 
-use super::book::{BookDb, DoorBook};
-use super::codec::StoredSamples;
-use super::error::{BatchError, StoreError};
+use super::alarms::count_fault;
+use super::book::DoorBook;
+use super::error::BatchError;
 use super::fingerprint::fingerprint;
-use super::views::{Origin, Written, train_of};
-use super::writer::{Judgement, Reply, Work, WriteJob};
-use crate::time::format_rfc3339_ms;
-use doorwatch::Operation;
-use doorwatch::diagnose::{Diagnosis, Verdict};
-use doorwatch::door::{DoorReport, Fleet, observation};
+use super::operation_row::{OperationRow, fleet_of, stored_copy};
+use super::views::train_of;
+use super::writer::{BatchResult, JobResult, OperationWork, Work, WriteJob, write_jobs};
+use doorwatch::diagnose::Verdict;
+use doorwatch::door::Fleet;
 use rusqlite::{Connection, OptionalExtension, Transaction, TransactionBehavior, params};
 use std::path::Path;
-
-/// The answer for each job of a batch (in order), and the newest `seq` written.
-pub(crate) type BatchResult = (Vec<Result<Reply, StoreError>>, Option<i64>);
-
-pub(crate) fn finite(v: Option<f64>) -> Option<f64> {
-    v.filter(|x| x.is_finite())
-}
 
 /// Writes `batch` in one transaction and commits it. On failure nothing is written and
 /// the book forgets what it had read or changed.
@@ -60,61 +52,22 @@ fn write_all(
     let tx = conn
         .transaction_with_behavior(TransactionBehavior::Immediate)
         .map_err(e("begin"))?;
-    let mut results = Vec::with_capacity(batch.len());
-    let mut newest = None;
     let now = crate::time::now_ms();
     let per_door = book.per_door().cloned();
     let fleet = fleet_of(path, per_door.as_ref())?;
-    for job in batch.iter_mut() {
-        let res = match &mut job.work {
-            Work::Operation {
-                op,
-                judgement,
-                origin,
-                samples,
-            } => {
-                let w = Op {
-                    tx: &tx,
-                    path,
-                    now,
-                    fleet: fleet.as_ref(),
-                };
-                // Cloned, not taken: a failed batch is retried job by job.
-                let r = w.write(
-                    op,
-                    judgement.as_deref().cloned(),
-                    *origin,
-                    samples.as_ref(),
-                    book,
-                )?;
-                if let Ok(Reply::Operation(wr)) = &r
-                    && !wr.duplicate
-                {
-                    newest = Some(wr.seq);
-                }
-                r
-            }
-            Work::Event(ev) => super::events::write_event(&tx, path, ev, now, book)?,
-            Work::Rejected(r) => super::rejected::write_rejected(&tx, path, r, now)?,
-            Work::Alarm {
-                alarm_id,
-                action,
-                note,
-                by,
-            } => super::alarms::act(
-                &tx,
-                path,
-                *alarm_id,
-                action,
-                note.as_deref(),
-                by.as_deref(),
-                now,
-                book,
-            )?,
-            Work::Prune(p) => Ok(super::prune::prune(&tx, path, p)?),
-        };
-        results.push(res);
-    }
+    let op = Op {
+        tx: &tx,
+        path,
+        now,
+        fleet: fleet.as_ref(),
+    };
+    let (results, newest) = write_jobs(batch, |work| match work {
+        Work::Operation(w) => op.write(w, book),
+        Work::Event(ev) => super::events::write_event(&tx, path, ev, now, book),
+        Work::Rejected(r) => super::rejected::write_rejected(&tx, path, r, now),
+        Work::Alarm(a) => super::alarms::act(&tx, path, a, now, book),
+        Work::Prune(p) => super::prune::prune(&tx, path, p).map(Ok),
+    })?;
     book.flush(&tx, newest.unwrap_or(0))?;
     tx.commit().map_err(e("commit"))?;
     Ok((results, newest))
@@ -129,16 +82,10 @@ struct Op<'a, 'c> {
 }
 
 impl Op<'_, '_> {
-    fn write(
-        &self,
-        op: &Operation,
-        judgement: Option<Judgement>,
-        origin: Origin,
-        samples: Option<&StoredSamples>,
-        book: &mut DoorBook,
-    ) -> Result<Result<Reply, StoreError>, BatchError> {
+    fn write(&self, w: &OperationWork, book: &mut DoorBook) -> JobResult {
         let (tx, path, now) = (self.tx, self.path, self.now);
         let e = |step: &'static str| step_err(path, step);
+        let op = &*w.op;
         let fp = fingerprint(op) as i64;
         let existing = tx
             .prepare_cached(
@@ -162,11 +109,8 @@ impl Op<'_, '_> {
         if let Some(found) = existing {
             return stored_copy(path, op, fp, found);
         }
-        let (d, report, late) = judge(path, op, judgement, self.fleet, now, tx, book)?;
-        let (json, report_json) = encode(path, op, &d, report.as_ref())?;
-        let p = stored_params(&d);
-        let started_ms = op.started_at.map(|t| t.as_millisecond());
-        let at_ms = started_ms.unwrap_or(now);
+        let row = OperationRow::judge(path, w, self.fleet, now, tx, book)?;
+        let (d, p) = (&row.diagnosis, &row.params);
         tx.prepare_cached(
             "INSERT INTO operations (door_id, operation_id, received_ms, source, profile_s,
                 label, verdict, class, reason, spe, t2, phi, spe_limit, t2_limit, phi_limit,
@@ -180,18 +124,18 @@ impl Op<'_, '_> {
             op.door_id,
             op.operation_id,
             now,
-            origin.as_str(),
+            w.origin.as_str(),
             op.profile_s,
             op.label,
             d.verdict.as_str(),
             d.class,
             d.reason,
-            finite(d.spe),
-            finite(d.t2),
-            finite(d.phi),
-            finite(Some(d.limits.spe)),
-            finite(Some(d.limits.t2)),
-            finite(Some(d.limits.phi)),
+            row.spe,
+            row.t2,
+            row.phi,
+            row.limits[0],
+            row.limits[1],
+            row.limits[2],
             p[0],
             p[1],
             p[2],
@@ -200,15 +144,15 @@ impl Op<'_, '_> {
             p[5],
             d.top_contributor,
             fp,
-            json,
-            started_ms,
-            finite(op.ambient_c),
-            report_json,
-            late,
+            row.diagnosis_json,
+            row.started_ms,
+            row.ambient_c,
+            row.report_json,
+            row.late,
         ])
         .map_err(e("insert operation"))?;
         let seq = tx.last_insert_rowid();
-        if let Some(s) = samples {
+        if let Some(s) = &w.samples {
             tx.prepare_cached(
                 "INSERT INTO samples (seq, open_n, close_n, data, codec)
                  VALUES (?1, ?2, ?3, ?4, ?5)",
@@ -218,20 +162,11 @@ impl Op<'_, '_> {
             .map_err(e("insert samples"))?;
         }
         let alarm_id = if d.verdict == Verdict::Fault {
-            Some(super::alarms::count_fault(
-                tx,
-                path,
-                &op.door_id,
-                seq,
-                at_ms,
-                &d,
-                report.as_ref(),
-                book,
-            )?)
+            Some(count_fault(tx, path, &op.door_id, seq, &row, book)?)
         } else {
             None
         };
-        let v = d.verdict;
+        let counts = row.verdict_counts();
         tx.prepare_cached(
             "INSERT INTO doors (door_id, train, operations, healthy, fault, undetermined,
                 last_seq, last_operation_id, last_received_ms, last_verdict, last_class,
@@ -258,140 +193,17 @@ impl Op<'_, '_> {
         .execute(params![
             op.door_id,
             train_of(&op.door_id),
-            (v == Verdict::Healthy) as i64,
-            (v == Verdict::Fault) as i64,
-            (v == Verdict::Undetermined) as i64,
+            counts[0],
+            counts[1],
+            counts[2],
             seq,
             op.operation_id,
             now,
-            v.as_str(),
+            d.verdict.as_str(),
             d.class,
-            at_ms,
+            row.at_ms,
         ])
         .map_err(e("update door"))?;
-        Ok(Ok(Reply::Operation(Box::new(Written {
-            seq,
-            received_ms: now,
-            duplicate: false,
-            diagnosis: d,
-            door: report,
-            alarm_id,
-            late,
-        }))))
+        Ok(Ok(row.written(seq, alarm_id)))
     }
-}
-
-/// What is stored of an operation found under the same ids:
-/// `(seq, received_ms, fingerprint, diagnosis, door_report, alarm_id, late)`.
-pub(crate) type StoredCopy = (i64, i64, i64, String, Option<String>, Option<i64>, bool);
-
-fn corrupt_of(path: &Path, op: &Operation) -> impl Fn(String) -> BatchError {
-    let path = path.to_path_buf();
-    let what = format!("{}/{}", op.door_id, op.operation_id);
-    move |message| BatchError::Corrupt {
-        path: path.clone(),
-        what: what.clone(),
-        message,
-    }
-}
-
-/// The answer to an operation found stored: the stored copy for a retry (same
-/// fingerprint `fp`), a conflict otherwise.
-pub(crate) fn stored_copy(
-    path: &Path,
-    op: &Operation,
-    fp: i64,
-    (seq, received_ms, stored_fp, diag, report, alarm_id, late): StoredCopy,
-) -> Result<Result<Reply, StoreError>, BatchError> {
-    let corrupt = corrupt_of(path, op);
-    if stored_fp != fp {
-        return Ok(Err(StoreError::Conflict {
-            door_id: op.door_id.clone(),
-            operation_id: op.operation_id.clone(),
-            received_at: format_rfc3339_ms(received_ms),
-        }));
-    }
-    let diagnosis =
-        serde_json::from_str(&diag).map_err(|err| corrupt(format!("diagnosis: {err}")))?;
-    let door = report
-        .map(|r| serde_json::from_str(&r))
-        .transpose()
-        .map_err(|err| corrupt(format!("door report: {err}")))?;
-    Ok(Ok(Reply::Operation(Box::new(Written {
-        seq,
-        received_ms,
-        duplicate: true,
-        diagnosis,
-        door,
-        alarm_id,
-        late,
-    }))))
-}
-
-/// The operation's diagnosis, its door's report and whether it came late: as given, or
-/// judged with the door's state (advancing it in `book`).
-pub(crate) fn judge(
-    path: &Path,
-    op: &Operation,
-    judgement: Option<Judgement>,
-    fleet: Option<&Fleet<'_>>,
-    now: i64,
-    tx: &dyn BookDb,
-    book: &mut DoorBook,
-) -> Result<(Diagnosis, Option<DoorReport>, bool), BatchError> {
-    let corrupt = corrupt_of(path, op);
-    match judgement {
-        Some(Judgement::Done(d)) => Ok((d, None, false)),
-        Some(Judgement::Estimated(est)) => {
-            let fleet = fleet
-                .ok_or_else(|| corrupt("estimated, but the store has no per-door model".into()))?;
-            let mut obs = observation(op);
-            if obs.t.is_none() {
-                obs.t = Some(now as f64 / 1000.0);
-            }
-            let j = book.judge(tx, fleet, op, est, obs)?;
-            Ok((j.diagnosis, Some(j.report), j.late))
-        }
-        None => Err(corrupt("judged twice".into())),
-    }
-}
-
-/// The diagnosis and the door report as the JSON stored.
-pub(crate) fn encode(
-    path: &Path,
-    op: &Operation,
-    d: &Diagnosis,
-    report: Option<&DoorReport>,
-) -> Result<(String, Option<String>), BatchError> {
-    let corrupt = corrupt_of(path, op);
-    let json = serde_json::to_string(d)
-        .map_err(|err| corrupt(format!("diagnosis does not serialise: {err}")))?;
-    let report_json = report
-        .map(serde_json::to_string)
-        .transpose()
-        .map_err(|err| corrupt(format!("door report does not serialise: {err}")))?;
-    Ok((json, report_json))
-}
-
-/// The six parameters of a diagnosis as stored (`NULL` when absent or not finite).
-pub(crate) fn stored_params(d: &Diagnosis) -> [Option<f64>; 6] {
-    d.params
-        .map(|p| p.to_array().map(Some))
-        .unwrap_or([None; 6])
-        .map(finite)
-}
-
-/// The fleet of the book's per-door model, if it has one.
-pub(crate) fn fleet_of<'a>(
-    path: &Path,
-    per_door: Option<&'a super::book::PerDoor>,
-) -> Result<Option<Fleet<'a>>, BatchError> {
-    per_door
-        .map(|p| p.fleet())
-        .transpose()
-        .map_err(|err| BatchError::Corrupt {
-            path: path.to_path_buf(),
-            what: "the model".into(),
-            message: err.to_string(),
-        })
 }

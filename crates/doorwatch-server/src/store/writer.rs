@@ -6,13 +6,13 @@
 //! does not fail the others — it alone is answered with its [`BatchError`].
 //!
 //! The thread knows nothing of SQL: it is handed the function that writes one batch
-//! ([`super::write::write_batch`] for SQLite).
+//! ([`super::write::write_batch`] for SQLite), which runs the batch's jobs in order
+//! with [`write_jobs`].
 
 use super::codec::StoredSamples;
 use super::error::{BatchError, StoreError};
 use super::rejected::NewRejected;
 use super::views::{AlarmRecord, EventRecord, NewEvent, Origin, Written};
-use super::write::BatchResult;
 use doorwatch::Operation;
 use doorwatch::diagnose::Diagnosis;
 use doorwatch::door::Estimated;
@@ -36,28 +36,40 @@ pub enum Judgement {
 /// What one queued write does.
 pub(crate) enum Work {
     /// Store an operation (and advance its door's state).
-    Operation {
-        op: Arc<Operation>,
-        /// Cloned by the writer for each try (a failed group commit is retried job by job);
-        /// boxed, an estimate is large.
-        judgement: Option<Box<Judgement>>,
-        origin: Origin,
-        /// Its samples, encoded by the submitter (`--keep-samples`), else `None`.
-        samples: Option<StoredSamples>,
-    },
+    Operation(OperationWork),
     /// Store a maintenance event (and re-commission the door).
     Event(NewEvent),
     /// Acknowledge or close an alarm.
-    Alarm {
-        alarm_id: i64,
-        action: AlarmAction,
-        note: Option<String>,
-        by: Option<String>,
-    },
+    Alarm(AlarmWork),
     /// Delete old rows (retention).
     Prune(super::prune::Prune),
     /// Store a dead letter.
     Rejected(NewRejected),
+}
+
+/// An operation to store, as queued ([`Work::Operation`]).
+pub(crate) struct OperationWork {
+    /// The operation.
+    pub(crate) op: Arc<Operation>,
+    /// Cloned by the writer for each try (a failed group commit is retried job by job);
+    /// boxed, an estimate is large.
+    pub(crate) judgement: Option<Box<Judgement>>,
+    /// Where it came from.
+    pub(crate) origin: Origin,
+    /// Its samples, encoded by the submitter (`--keep-samples`), else `None`.
+    pub(crate) samples: Option<StoredSamples>,
+}
+
+/// A maintainer's action on an alarm, as queued ([`Work::Alarm`]).
+pub(crate) struct AlarmWork {
+    /// The alarm.
+    pub(crate) alarm_id: i64,
+    /// Acknowledge, or close with a finding.
+    pub(crate) action: AlarmAction,
+    /// The maintainer's note (stored at closing).
+    pub(crate) note: Option<String>,
+    /// Who acts.
+    pub(crate) by: Option<String>,
 }
 
 /// The answer to one write.
@@ -79,6 +91,33 @@ pub enum Reply {
 pub(crate) struct WriteJob {
     pub(crate) work: Work,
     reply: tokio::sync::oneshot::Sender<Result<Reply, StoreError>>,
+}
+
+/// The answer for each job of a batch (in order), and the newest `seq` written.
+pub(crate) type BatchResult = (Vec<Result<Reply, StoreError>>, Option<i64>);
+
+/// What writing one job gives: its answer, or the error that fails the whole batch.
+pub(crate) type JobResult = Result<Result<Reply, StoreError>, BatchError>;
+
+/// Writes every job of `batch` in order with `write` (the backend's write of one job,
+/// in its open transaction): the answer of each, and the `seq` of the newest operation
+/// written (not found stored). The first [`BatchError`] fails the whole batch.
+pub(crate) fn write_jobs(
+    batch: &[WriteJob],
+    mut write: impl FnMut(&Work) -> JobResult,
+) -> Result<BatchResult, BatchError> {
+    let mut results = Vec::with_capacity(batch.len());
+    let mut newest = None;
+    for job in batch {
+        let r = write(&job.work)?;
+        if let Ok(Reply::Operation(w)) = &r
+            && !w.duplicate
+        {
+            newest = Some(w.seq);
+        }
+        results.push(r);
+    }
+    Ok((results, newest))
 }
 
 /// The receiving end of one write: resolves after its transaction committed or failed.
@@ -242,12 +281,12 @@ fn failed(e: BatchError, operations: usize) -> Result<Reply, StoreError> {
 impl Work {
     /// A stateless operation write from HTTP (tests).
     pub(crate) fn operation(op: Operation, d: Diagnosis) -> Work {
-        Work::Operation {
+        Work::Operation(OperationWork {
             op: Arc::new(op),
             judgement: Some(Box::new(Judgement::Done(d))),
             origin: Origin::Http,
             samples: None,
-        }
+        })
     }
 }
 
@@ -312,9 +351,67 @@ mod tests {
         assert!(matches!(gone, Ok(Err(StoreError::WriterGone))));
     }
 
+    #[test]
+    fn write_jobs_answers_each_job_in_order_and_keeps_the_newest_new_seq() {
+        let f = FakeDiagnoser::default();
+        let batch: Vec<WriteJob> = (0..4)
+            .map(|k| {
+                let o = op(&k.to_string());
+                let d = f.diagnose(&o);
+                let (reply, _rx) = tokio::sync::oneshot::channel();
+                WriteJob {
+                    work: Work::operation(o, d),
+                    reply,
+                }
+            })
+            .collect();
+        // Jobs 0 and 1 are written (seq 10, 11), job 2 is found stored (seq 3), job 3
+        // is refused: the newest written is 11, not the duplicate's 3.
+        let mut seen = Vec::new();
+        let (results, newest) = write_jobs(&batch, |work| {
+            let Work::Operation(w) = work else {
+                panic!("only operations are queued")
+            };
+            let id = w.op.operation_id.clone();
+            seen.push(id.clone());
+            let (seq, duplicate) = match id.as_str() {
+                "0" => (10, false),
+                "1" => (11, false),
+                "2" => (3, true),
+                _ => return Ok(Err(StoreError::NotFound { what: id })),
+            };
+            Ok(Ok(Reply::Operation(Box::new(Written {
+                seq,
+                received_ms: 0,
+                duplicate,
+                diagnosis: f.diagnose(&w.op),
+                door: None,
+                alarm_id: None,
+                late: false,
+            }))))
+        })
+        .expect("no batch error");
+        assert_eq!(seen, ["0", "1", "2", "3"]);
+        assert_eq!(results.len(), 4);
+        assert!(matches!(&results[3], Err(StoreError::NotFound { what }) if what == "3"));
+        assert_eq!(newest, Some(11));
+        // A batch error stops at the job that raised it.
+        let mut tried = 0;
+        let failed = write_jobs(&batch, |_| {
+            tried += 1;
+            Err(BatchError::Corrupt {
+                path: "x.sqlite".into(),
+                what: "job".into(),
+                message: "refused by the test".into(),
+            })
+        });
+        assert!(matches!(failed, Err(BatchError::Corrupt { .. })));
+        assert_eq!(tried, 1);
+    }
+
     fn id_of(job: &WriteJob) -> String {
         match &job.work {
-            Work::Operation { op, .. } => op.operation_id.clone(),
+            Work::Operation(w) => w.op.operation_id.clone(),
             _ => String::new(),
         }
     }

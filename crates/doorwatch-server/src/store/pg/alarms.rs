@@ -2,15 +2,13 @@
 //! on its door's alarm; a maintainer's action moves it) and the row they are read from.
 
 use super::tx::{PgTx, col, no_row};
-use crate::store::alarms::transition;
+use crate::store::alarm_action::{answer, forget_if_inactive, transition};
 use crate::store::book::DoorBook;
-use crate::store::error::{BatchError, StoreError};
+use crate::store::error::BatchError;
+use crate::store::operation_row::OperationRow;
 use crate::store::views::{AlarmRecord, AlarmSeverity, Change};
-use crate::store::write::finite;
-use crate::store::writer::Reply;
+use crate::store::writer::{AlarmWork, JobResult};
 use crate::time::format_rfc3339_ms;
-use doorwatch::diagnose::Diagnosis;
-use doorwatch::door::DoorReport;
 use doorwatch::door::alarm::{AlarmAction, AlarmState, opens_alarm};
 
 /// The columns [`alarm_row`] reads, in order.
@@ -55,25 +53,23 @@ pub(crate) fn alarm_row(r: &postgres::Row) -> Result<AlarmRecord, String> {
     })
 }
 
-/// Counts a fault of `door_id` (operation `(seq, received_ms)`, started `at_ms`) on the
-/// door's active alarm, or opens one. Returns the alarm's id.
+/// Counts the fault verdict of operation `seq` of `door_id` (its values in `row`) on
+/// the door's active alarm, or opens one. Returns the alarm's id.
 pub(crate) fn count_fault(
     tx: &PgTx<'_, '_>,
     door_id: &str,
-    (seq, received_ms): (i64, i64),
-    at_ms: i64,
-    d: &Diagnosis,
-    report: Option<&DoorReport>,
+    seq: i64,
+    row: &OperationRow,
     book: &mut DoorBook,
 ) -> Result<i64, BatchError> {
     let active = book.active_alarm(tx, door_id)?;
     let id = match active {
-        Some(id) if !opens_alarm(d.verdict, true) => {
+        Some(id) if !opens_alarm(row.diagnosis.verdict, true) => {
             tx.execute(
                 "count fault on alarm",
                 "UPDATE alarms SET faults = faults + 1, last_seq = greatest(last_seq, $2),
                     last_ms = greatest(last_ms, $3) WHERE alarm_id = $1",
-                &[&id, &seq, &at_ms],
+                &[&id, &seq, &row.at_ms],
             )?;
             id
         }
@@ -87,14 +83,14 @@ pub(crate) fn count_fault(
                 &[
                     &door_id,
                     &seq,
-                    &at_ms,
-                    &d.class,
-                    &finite(d.spe),
-                    &finite(d.t2),
-                    &finite(d.phi),
-                    &finite(report.and_then(|r| r.health_index)),
-                    &finite(report.and_then(|r| r.trend)),
-                    &report.is_some_and(|r| r.trend_alarm),
+                    &row.at_ms,
+                    &row.diagnosis.class,
+                    &row.spe,
+                    &row.t2,
+                    &row.phi,
+                    &row.health_index,
+                    &row.trend,
+                    &row.trend_alarm,
                 ],
             )?;
             let id: i64 = match rows.first() {
@@ -108,7 +104,7 @@ pub(crate) fn count_fault(
     tx.execute(
         "link alarm",
         "UPDATE operations SET alarm_id = $1 WHERE seq = $2 AND received_ms = $3",
-        &[&id, &seq, &received_ms],
+        &[&id, &seq, &row.received_ms],
     )?;
     Ok(id)
 }
@@ -143,15 +139,8 @@ fn read_alarm(
 
 /// A maintainer's action on an alarm: 404 when there is no such alarm, 409 when its
 /// state does not allow the action.
-pub(crate) fn act(
-    tx: &PgTx<'_, '_>,
-    alarm_id: i64,
-    action: &AlarmAction,
-    note: Option<&str>,
-    by: Option<&str>,
-    now: i64,
-    book: &mut DoorBook,
-) -> Result<Result<Reply, StoreError>, BatchError> {
+pub(crate) fn act(tx: &PgTx<'_, '_>, a: &AlarmWork, now: i64, book: &mut DoorBook) -> JobResult {
+    let alarm_id = a.alarm_id;
     // The door's lock first (as its operations take it), so that no instance counts a
     // fault on this alarm while it closes. Taken after the batch's own doors' locks: a
     // cycle with another instance is broken by PostgreSQL's deadlock detection (the
@@ -162,16 +151,13 @@ pub(crate) fn act(
          WHERE alarm_id = $1",
         &[&alarm_id],
     )?;
-    let Some(alarm) = read_alarm(tx, alarm_id, true)? else {
-        return Ok(Err(StoreError::NotFound {
-            what: format!("alarm {alarm_id}"),
-        }));
-    };
-    let to = match transition(&alarm, action) {
-        Ok(s) => s,
+    let found = read_alarm(tx, alarm_id, true)?;
+    let (alarm, to) = match transition(alarm_id, found, &a.action) {
+        Ok(t) => t,
         Err(refused) => return Ok(Err(refused)),
     };
-    match action {
+    let (by, note) = (a.by.as_deref(), a.note.as_deref());
+    match &a.action {
         AlarmAction::Acknowledge => tx.execute(
             "update alarm",
             "UPDATE alarms SET state = $2, acknowledged_by = $3, acknowledged_ms = $4
@@ -185,15 +171,6 @@ pub(crate) fn act(
             &[&alarm_id, &to.as_str(), &by, &now, &finding.as_str(), &note],
         )?,
     };
-    if !to.is_active() && book.active_alarm(tx, &alarm.door_id)? == Some(alarm_id) {
-        book.set_active(&alarm.door_id, None);
-    }
-    match read_alarm(tx, alarm_id, false)? {
-        Some(a) => Ok(Ok(Reply::Alarm(Box::new(a)))),
-        None => Err(BatchError::Corrupt {
-            path: tx.path().to_path_buf(),
-            what: format!("alarm {alarm_id}"),
-            message: "vanished while it was changed".into(),
-        }),
-    }
+    forget_if_inactive(tx, book, &alarm, to)?;
+    answer(tx.path(), alarm_id, read_alarm(tx, alarm_id, false)?)
 }

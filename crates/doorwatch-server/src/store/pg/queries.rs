@@ -12,11 +12,10 @@ use crate::store::rejected::RejectedRecord;
 use crate::store::tokens::{COLUMNS as TOKEN_COLUMNS, TokenRecord, token_record};
 use crate::store::views::{
     AlarmQuery, AlarmRecord, Counts, DoorSummary, EventRecord, LatestOperation, OperationDetail,
-    OperationSummary, OpsQuery, SixParams, StoredLimits, StoredState, Totals,
+    OperationSummary, OpsQuery, SixParams, StoredLimits, StoredState, Totals, verdict_of,
 };
 use crate::time::format_rfc3339_ms;
 use doorwatch::dataset::EventKind;
-use doorwatch::diagnose::{Diagnosis, Verdict};
 use doorwatch::door::DoorReport;
 use doorwatch::door::alarm::AlarmState;
 use postgres::Client;
@@ -115,15 +114,6 @@ impl PgReads {
     }
 }
 
-fn verdict_of(s: &str) -> Result<Verdict, String> {
-    match s {
-        "healthy" => Ok(Verdict::Healthy),
-        "fault" => Ok(Verdict::Fault),
-        "undetermined" => Ok(Verdict::Undetermined),
-        other => Err(format!("unknown verdict `{other}`")),
-    }
-}
-
 const SUMMARY_COLUMNS: &str = "o.seq, o.door_id, o.operation_id, o.received_ms, o.source,
     o.profile_s, o.label, o.verdict, o.class, o.reason, o.spe, o.t2, o.phi,
     o.spe_limit, o.t2_limit, o.phi_limit,
@@ -136,12 +126,6 @@ fn summary_row(r: &postgres::Row) -> Result<OperationSummary, String> {
     for (k, v) in p.iter_mut().enumerate() {
         *v = r.try_get::<_, Option<f64>>(16 + k).map_err(g)?;
     }
-    let params = match p {
-        [Some(a), Some(b), Some(c), Some(d), Some(e), Some(f)] => {
-            Some(SixParams::from_array([a, b, c, d, e, f]))
-        }
-        _ => None,
-    };
     let door: Option<String> = r.try_get(26).map_err(g)?;
     Ok(OperationSummary {
         seq: r.try_get(0).map_err(g)?,
@@ -162,7 +146,7 @@ fn summary_row(r: &postgres::Row) -> Result<OperationSummary, String> {
             t2: r.try_get(14).map_err(g)?,
             phi: r.try_get(15).map_err(g)?,
         },
-        params,
+        params: SixParams::from_stored(p),
         top_contributor: r.try_get(22).map_err(g)?,
         started_at: r
             .try_get::<_, Option<i64>>(23)
@@ -299,13 +283,13 @@ impl Reads for PgReads {
         door_id: &str,
         q: OpsQuery,
     ) -> Result<Vec<OperationSummary>, StoreError> {
-        let order = if q.latest { "DESC" } else { "ASC" };
+        let e = pg(&self.db);
         let text = format!(
             "SELECT {SUMMARY_COLUMNS} FROM operations o
              WHERE door_id = $1 AND seq > $2 AND received_ms >= $3
-             ORDER BY seq {order} LIMIT $4"
+             ORDER BY seq {} LIMIT $4",
+            q.seq_order()
         );
-        let e = pg(&self.db);
         let limit = i64::try_from(q.limit).unwrap_or(i64::MAX);
         let rows = self.read(|c| {
             c.query(
@@ -319,14 +303,11 @@ impl Reads for PgReads {
             )
             .map_err(&e)
         })?;
-        let mut out = rows
+        let out = rows
             .iter()
             .map(|r| summary_row(r).map_err(self.corrupt(format!("operations of {door_id}"))))
             .collect::<Result<Vec<_>, _>>()?;
-        if q.latest {
-            out.reverse();
-        }
-        Ok(out)
+        Ok(q.oldest_first(out))
     }
 
     fn operation(
@@ -334,6 +315,7 @@ impl Reads for PgReads {
         door_id: &str,
         operation_id: &str,
     ) -> Result<Option<OperationDetail>, StoreError> {
+        let e = pg(&self.db);
         let text = format!(
             "SELECT {SUMMARY_COLUMNS}, o.diagnosis, s.open_n, s.close_n, s.data, s.codec
              FROM operation_keys k
@@ -341,7 +323,6 @@ impl Reads for PgReads {
              LEFT JOIN samples s ON s.seq = o.seq AND s.received_ms = o.received_ms
              WHERE k.door_id = $1 AND k.operation_id = $2"
         );
-        let e = pg(&self.db);
         let Some(r) = self.read(|c| c.query_opt(&text, &[&door_id, &operation_id]).map_err(&e))?
         else {
             return Ok(None);
@@ -349,21 +330,15 @@ impl Reads for PgReads {
         let corrupt = self.corrupt(format!("{door_id}/{operation_id}"));
         let summary = summary_row(&r).map_err(&corrupt)?;
         let diag: String = r.try_get(27).map_err(&e)?;
-        let diagnosis: Diagnosis =
-            serde_json::from_str(&diag).map_err(|err| corrupt(format!("diagnosis: {err}")))?;
         let samples = StoredSamples::from_columns(
             r.try_get(28).map_err(&e)?,
             r.try_get(29).map_err(&e)?,
             r.try_get(30).map_err(&e)?,
             r.try_get(31).map_err(&e)?,
-        )
-        .map(|s| s.strokes().map_err(&corrupt))
-        .transpose()?;
-        Ok(Some(OperationDetail {
-            summary,
-            diagnosis,
-            samples,
-        }))
+        );
+        OperationDetail::from_stored(summary, &diag, samples)
+            .map(Some)
+            .map_err(corrupt)
     }
 
     fn latest_profile(&self, door_id: &str) -> Result<Option<f64>, StoreError> {

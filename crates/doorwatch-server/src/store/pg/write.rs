@@ -15,19 +15,18 @@
 //! An alarm's acknowledgement or closing takes its door's lock and its row's
 //! (`FOR UPDATE`).
 
+use super::alarms::count_fault;
 use super::schema::{DAY_MS, DAYS_AHEAD, ensure_days};
 use super::tx::{PgTx, Prepared, col};
 use crate::store::book::{DoorBook, PerDoor};
-use crate::store::codec::StoredSamples;
-use crate::store::error::{BatchError, StoreError};
+use crate::store::error::BatchError;
 use crate::store::fingerprint::fingerprint;
+use crate::store::operation_row::{OperationRow, fleet_of, stored_copy};
 use crate::store::rejected::{MAX_REJECTED_ROWS, NewRejected};
-use crate::store::views::{EventRecord, NewEvent, Origin, Written, train_of};
-use crate::store::write::{
-    BatchResult, encode, finite, fleet_of, judge, stored_copy, stored_params,
+use crate::store::views::{EventRecord, NewEvent, train_of};
+use crate::store::writer::{
+    BatchResult, JobResult, OperationWork, Reply, Work, WriteJob, write_jobs,
 };
-use crate::store::writer::{Judgement, Reply, Work, WriteJob};
-use doorwatch::Operation;
 use doorwatch::dataset::EventKind;
 use doorwatch::diagnose::Verdict;
 use doorwatch::door::Fleet;
@@ -92,7 +91,7 @@ impl PgWriter {
         let mut doors: Vec<&str> = batch
             .iter()
             .filter_map(|j| match &j.work {
-                Work::Operation { op, .. } => Some(op.door_id.as_str()),
+                Work::Operation(w) => Some(w.op.door_id.as_str()),
                 Work::Event(ev) => Some(ev.door_id.as_str()),
                 _ => None,
             })
@@ -109,71 +108,29 @@ impl PgWriter {
         }
         let per_door = book.per_door().cloned();
         let fleet = fleet_of(tx.path(), per_door.as_ref())?;
-        let mut results = Vec::with_capacity(batch.len());
-        let mut newest = None;
-        for job in batch.iter_mut() {
-            let res = match &mut job.work {
-                Work::Operation {
-                    op,
-                    judgement,
-                    origin,
-                    samples,
-                } => {
-                    let r = write_operation(
-                        &tx,
-                        op,
-                        judgement.as_deref().cloned(),
-                        *origin,
-                        now,
-                        samples.as_ref(),
-                        fleet.as_ref(),
-                        book,
-                    )?;
-                    if let Ok(Reply::Operation(wr)) = &r
-                        && !wr.duplicate
-                    {
-                        newest = Some(wr.seq);
-                    }
-                    r
-                }
-                Work::Event(ev) => write_event(&tx, ev, now, book)?,
-                Work::Rejected(r) => write_rejected(&tx, r, now)?,
-                Work::Alarm {
-                    alarm_id,
-                    action,
-                    note,
-                    by,
-                } => super::alarms::act(
-                    &tx,
-                    *alarm_id,
-                    action,
-                    note.as_deref(),
-                    by.as_deref(),
-                    now,
-                    book,
-                )?,
-                Work::Prune(p) => Ok(super::prune::prune(&tx, p, now)?),
-            };
-            results.push(res);
-        }
+        let (results, newest) = write_jobs(batch, |work| match work {
+            Work::Operation(w) => write_operation(&tx, w, now, fleet.as_ref(), book),
+            Work::Event(ev) => write_event(&tx, ev, now, book),
+            Work::Rejected(r) => write_rejected(&tx, r, now),
+            Work::Alarm(a) => super::alarms::act(&tx, a, now, book),
+            Work::Prune(p) => super::prune::prune(&tx, p, now).map(Ok),
+        })?;
         book.flush(&tx, newest.unwrap_or(0))?;
         tx.commit()?;
         Ok((results, newest))
     }
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Stores an operation (see `super::super::write`), or answers the copy found stored.
 fn write_operation(
     tx: &PgTx<'_, '_>,
-    op: &Operation,
-    judgement: Option<Judgement>,
-    origin: Origin,
+    w: &OperationWork,
     now: i64,
-    samples: Option<&StoredSamples>,
     fleet: Option<&Fleet<'_>>,
     book: &mut DoorBook,
-) -> Result<Result<Reply, StoreError>, BatchError> {
+) -> JobResult {
     let db = tx.db;
+    let op = &*w.op;
     let fp = fingerprint(op) as i64;
     let existing = tx.query_opt(
         "find operation",
@@ -195,11 +152,8 @@ fn write_operation(
         );
         return stored_copy(tx.path(), op, fp, found);
     }
-    let (d, report, late) = judge(tx.path(), op, judgement, fleet, now, tx, book)?;
-    let (json, report_json) = encode(tx.path(), op, &d, report.as_ref())?;
-    let p = stored_params(&d);
-    let started_ms = op.started_at.map(|t| t.as_millisecond());
-    let at_ms = started_ms.unwrap_or(now);
+    let row = OperationRow::judge(tx.path(), w, fleet, now, tx, book)?;
+    let (d, p) = (&row.diagnosis, &row.params);
     let seq: i64 = {
         let r = tx.query("next seq", "SELECT nextval('operations_seq')", &[])?;
         match r.first() {
@@ -213,11 +167,6 @@ fn write_operation(
          VALUES ($1, $2, $3, $4)",
         &[&op.door_id, &op.operation_id, &seq, &now],
     )?;
-    let limits = [
-        finite(Some(d.limits.spe)),
-        finite(Some(d.limits.t2)),
-        finite(Some(d.limits.phi)),
-    ];
     tx.execute(
         "insert operation",
         "INSERT INTO operations (seq, door_id, operation_id, received_ms, source, profile_s,
@@ -231,18 +180,18 @@ fn write_operation(
             &op.door_id,
             &op.operation_id,
             &now,
-            &origin.as_str(),
+            &w.origin.as_str(),
             &op.profile_s,
             &op.label,
             &d.verdict.as_str(),
             &d.class,
             &d.reason,
-            &finite(d.spe),
-            &finite(d.t2),
-            &finite(d.phi),
-            &limits[0],
-            &limits[1],
-            &limits[2],
+            &row.spe,
+            &row.t2,
+            &row.phi,
+            &row.limits[0],
+            &row.limits[1],
+            &row.limits[2],
             &p[0],
             &p[1],
             &p[2],
@@ -251,14 +200,14 @@ fn write_operation(
             &p[5],
             &d.top_contributor,
             &fp,
-            &json,
-            &started_ms,
-            &finite(op.ambient_c),
-            &report_json,
-            &late,
+            &row.diagnosis_json,
+            &row.started_ms,
+            &row.ambient_c,
+            &row.report_json,
+            &row.late,
         ],
     )?;
-    if let Some(s) = samples {
+    if let Some(s) = &w.samples {
         tx.execute(
             "insert samples",
             "INSERT INTO samples (seq, received_ms, open_n, close_n, data, codec)
@@ -267,19 +216,11 @@ fn write_operation(
         )?;
     }
     let alarm_id = if d.verdict == Verdict::Fault {
-        Some(super::alarms::count_fault(
-            tx,
-            &op.door_id,
-            (seq, now),
-            at_ms,
-            &d,
-            report.as_ref(),
-            book,
-        )?)
+        Some(count_fault(tx, &op.door_id, seq, &row, book)?)
     } else {
         None
     };
-    let v = d.verdict;
+    let counts = row.verdict_counts();
     tx.execute(
         "update door",
         "INSERT INTO doors AS t (door_id, train, operations, healthy, fault, undetermined,
@@ -304,35 +245,22 @@ fn write_operation(
         &[
             &op.door_id,
             &train_of(&op.door_id),
-            &((v == Verdict::Healthy) as i64),
-            &((v == Verdict::Fault) as i64),
-            &((v == Verdict::Undetermined) as i64),
+            &counts[0],
+            &counts[1],
+            &counts[2],
             &seq,
             &op.operation_id,
             &now,
-            &v.as_str(),
+            &d.verdict.as_str(),
             &d.class,
-            &at_ms,
+            &row.at_ms,
         ],
     )?;
-    Ok(Ok(Reply::Operation(Box::new(Written {
-        seq,
-        received_ms: now,
-        duplicate: false,
-        diagnosis: d,
-        door: report,
-        alarm_id,
-        late,
-    }))))
+    Ok(Ok(row.written(seq, alarm_id)))
 }
 
 /// Stores a maintenance event (see `super::super::events`).
-fn write_event(
-    tx: &PgTx<'_, '_>,
-    ev: &NewEvent,
-    now: i64,
-    book: &mut DoorBook,
-) -> Result<Result<Reply, StoreError>, BatchError> {
+fn write_event(tx: &PgTx<'_, '_>, ev: &NewEvent, now: i64, book: &mut DoorBook) -> JobResult {
     let recommissions = matches!(ev.kind, EventKind::Maintenance | EventKind::Replacement);
     let recommissioned =
         recommissions && book.per_door().is_some() && book.recommission(tx, &ev.door_id)?;
@@ -363,11 +291,7 @@ fn write_event(
 }
 
 /// Stores a dead letter and deletes those beyond the newest [`MAX_REJECTED_ROWS`].
-fn write_rejected(
-    tx: &PgTx<'_, '_>,
-    r: &NewRejected,
-    now: i64,
-) -> Result<Result<Reply, StoreError>, BatchError> {
+fn write_rejected(tx: &PgTx<'_, '_>, r: &NewRejected, now: i64) -> JobResult {
     let rows = tx.query(
         "insert rejected",
         "INSERT INTO rejected (received_ms, origin, topic, topic_door, door_id, code, message,
