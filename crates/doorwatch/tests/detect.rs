@@ -584,6 +584,12 @@ fn model_json_round_trips_and_is_validated() {
     };
     let err = edit(&|v| v["format_version"] = 99.into()).expect_err("future version");
     assert!(err.to_string().contains("format_version"), "{err}");
+    assert!(err.to_string().contains("versions 1 to 2"), "{err}");
+    // A version-1 file (before the leave-one-out SPE scale) still reads.
+    let v1 = edit(&|v| v["format_version"] = 1.into()).expect("version 1 reads");
+    assert_eq!(v1.limits(), model.limits());
+    let err = edit(&|v| v["format_version"] = 0.into()).expect_err("version 0");
+    assert!(err.to_string().contains("format_version` 0"), "{err}");
     let err = edit(&|v| v["components"] = 4.into()).expect_err("l = m");
     assert!(err.to_string().contains("components"), "{err}");
     let err = edit(&|v| v["mean"] = serde_json::json!([0.0, 1.0])).expect_err("short mean");

@@ -171,7 +171,7 @@ fn defaults_of_the_cli_are_the_library_defaults() {
     let defaults = serde_json::to_value(doorwatch::detect::PcaConfig::default()).expect("defaults");
     assert_eq!(model["config"], defaults);
     assert_eq!(model["format"], "doorwatch-pca");
-    assert_eq!(model["format_version"], 1);
+    assert_eq!(model["format_version"], 2);
 }
 
 #[test]

@@ -34,7 +34,8 @@
 //! move that index) gets contribution 0.
 //!
 //! A model never re-estimates its limits on the data it scores; it is serialisable
-//! (JSON with `format = "doorwatch-pca"` and [`FORMAT_VERSION`]) and validated on load.
+//! (JSON with `format = "doorwatch-pca"` and [`FORMAT_VERSION`]; files from
+//! [`OLDEST_FORMAT_VERSION`] on are read) and validated on load.
 //!
 //! # Edge cases
 //!
@@ -55,7 +56,7 @@ mod score;
 pub use components::{cumulative_variance, select as select_components, vre};
 pub use config::{AlarmRule, Components, PcaConfig, Persistence, SpeLimit, T2Limit, ZeroVariance};
 pub use limits::{JM_H0_MIN, Limits, PhiLimitInfo, SpeLimitInfo};
-pub use model::{Dropped, FORMAT, FORMAT_VERSION, LimitDetails, PcaModel};
+pub use model::{Dropped, FORMAT, FORMAT_VERSION, LimitDetails, OLDEST_FORMAT_VERSION, PcaModel};
 pub use persistence::PersistenceFilter;
 pub use score::{Contributions, Score, Scratch, Statistic, Stats};
 

@@ -12,8 +12,12 @@ use std::path::Path;
 
 /// The `format` field of a model file.
 pub const FORMAT: &str = "doorwatch-pca";
-/// The `format_version` of model files this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+/// The `format_version` of model files this build writes. Version 2 added the
+/// leave-one-out SPE scale (`config.spe_cv`, `limit_details.spe_cv_scale`); a version-1
+/// file reads as before (without them the limits are the parametric ones).
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest `format_version` this build reads.
+pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
 /// A zero-variance training column left out of the model ([`ZeroVariance::Drop`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -375,9 +379,10 @@ impl PcaModel {
                 f.format
             )));
         }
-        if f.format_version != FORMAT_VERSION {
+        if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&f.format_version) {
             return Err(model_err(format!(
-                "`format_version` {} is not supported (this build reads version {FORMAT_VERSION})",
+                "`format_version` {} is not supported (this build reads versions \
+                 {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION}; a newer file needs a newer doorwatch)",
                 f.format_version
             )));
         }
