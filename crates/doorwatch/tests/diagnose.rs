@@ -16,11 +16,21 @@ use std::sync::OnceLock;
 
 /// Simulates a plan in parallel; operation labels set from the answers.
 fn simulate(operations: usize, mix: &[(&str, f64)], seed: u64) -> Vec<Operation> {
+    simulate_at(operations, mix, [0.5, 1.0], seed)
+}
+
+/// [`simulate`] with faults of severity in `severity`.
+fn simulate_at(
+    operations: usize,
+    mix: &[(&str, f64)],
+    severity: [f64; 2],
+    seed: u64,
+) -> Vec<Operation> {
     let sim = Simulator::new(SimConfig::default()).unwrap();
     let specs = PlanOptions {
         operations,
         mix: mix.iter().map(|(c, w)| (c.to_string(), *w)).collect(),
-        severity: [0.5, 1.0],
+        severity,
         doors: door_ids("3", "T01-D").unwrap(),
         seed,
         ..PlanOptions::default()
@@ -95,18 +105,18 @@ fn model_file_round_trips_and_refuses_other_versions() {
     }
     let text = std::fs::read_to_string(&path).unwrap();
     // The door model's own version comes first in the file (the PCA model's after).
-    let v9 = text.replacen("\"format_version\": 4", "\"format_version\": 9", 1);
+    let v9 = text.replacen("\"format_version\": 5", "\"format_version\": 9", 1);
     assert_ne!(v9, text);
     let e = DoorModel::from_json(&v9).unwrap_err().to_string();
     assert!(
         e.contains("format version 9") && e.contains("retrain"),
         "{e}"
     );
-    // Version 1 to 3 files (no fleet calibration, no trained temperature, no held-out
-    // training settings) still read.
-    for v in [1, 2, 3] {
+    // Version 1 to 4 files (no fleet calibration, no trained temperature, no held-out
+    // training settings, no directional test) still read.
+    for v in [1, 2, 3, 4] {
         let old = text.replacen(
-            "\"format_version\": 4",
+            "\"format_version\": 5",
             &format!("\"format_version\": {v}"),
             1,
         );
@@ -126,14 +136,47 @@ fn model_file_round_trips_and_refuses_other_versions() {
         .replacen("\"spe_cv\": true,", "", 1);
     assert_eq!(stripped.len() + 42, text.len(), "both settings stripped");
     let v3 = DoorModel::from_json(&stripped.replacen(
-        "\"format_version\": 4",
+        "\"format_version\": 5",
         "\"format_version\": 3",
         1,
     ))
     .expect("version 3");
     assert!(!v3.config().held_out_reference && !v3.config().pca.spe_cv);
-    let v4 = DoorModel::from_json(&stripped).expect("version 4");
-    assert!(v4.config().held_out_reference && v4.config().pca.spe_cv);
+    let v5 = DoorModel::from_json(&stripped).expect("version 5");
+    assert!(v5.config().held_out_reference && v5.config().pca.spe_cv);
+    // Likewise the directional test (version 5): a version 4 file has neither the setting
+    // nor the test and diagnoses with SPE and T² alone.
+    let t = m.directional().expect("the model has a directional test");
+    assert_eq!(m.config().directional_alpha, 1e-4);
+    assert_eq!(t.alpha, 1e-4);
+    let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    value["config"]
+        .as_object_mut()
+        .unwrap()
+        .remove("directional_alpha")
+        .expect("the setting is in the file");
+    value
+        .as_object_mut()
+        .unwrap()
+        .remove("directional")
+        .expect("the test is in the file");
+    let v5 = DoorModel::from_json(&value.to_string()).expect("version 5 without the setting");
+    assert_eq!(v5.config().directional_alpha, 1e-4);
+    assert!(v5.directional().is_none());
+    value["format_version"] = 4.into();
+    let v4 = DoorModel::from_json(&value.to_string()).expect("version 4");
+    assert_eq!(v4.config().directional_alpha, 0.0);
+    assert!(v4.directional().is_none());
+    // A test naming a class the model does not have is refused.
+    let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+    value["directional"]["directions"][0]["class"] = "lubrication".into();
+    let e = DoorModel::from_json(&value.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("lubrication") && e.contains("directional"),
+        "{e}"
+    );
     let other = text.replacen("doorwatch-door-model", "doorwatch-pca", 1);
     let e = DoorModel::from_json(&other).unwrap_err().to_string();
     assert!(e.contains("not a doorwatch door model"), "{e}");
@@ -485,4 +528,108 @@ fn every_method_answers_for_evaluation() {
         assert_eq!(sig.class, d.class);
         assert!(op.strokes.get(Direction::Open).len() > 100);
     }
+}
+
+/// The directional test's filters, held-out scale, limit and scores against numpy
+/// refitting the covariance on every n − 1 rows (`tests/fixtures/diagnose/
+/// make_directional.py` → `directional.json`; three cases, scales 1.07, 1.60, 2.44).
+#[test]
+fn directional_test_matches_numpy_refits() {
+    use doorwatch::diagnose::DirectionalTest;
+    let p = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/diagnose/directional.json"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let six = |v: &serde_json::Value| -> [f64; 6] {
+        let f = floats(v);
+        std::array::from_fn(|j| f[j])
+    };
+    for c in doc["cases"].as_array().unwrap() {
+        let rows: Vec<[f64; 6]> = c["train"].as_array().unwrap().iter().map(six).collect();
+        let dirs: Vec<(String, [f64; 6])> = c["directions"]
+            .as_object()
+            .unwrap()
+            .iter()
+            .map(|(k, v)| (k.clone(), six(v)))
+            .collect();
+        let label = format!("n = {}", rows.len());
+        let t = DirectionalTest::fit(&rows, &dirs, c["alpha"].as_f64().unwrap()).unwrap();
+        close(
+            t.scale,
+            c["scale"].as_f64().unwrap(),
+            1e-9,
+            &format!("{label} scale"),
+        );
+        close(
+            t.limit,
+            c["limit"].as_f64().unwrap(),
+            1e-9,
+            &format!("{label} limit"),
+        );
+        for d in &t.directions {
+            let want = floats(&c["weights"][&d.class]);
+            for (a, b) in d.weights.iter().zip(&want) {
+                close(*a, *b, 1e-8, &format!("{label} weights of {}", d.class));
+            }
+        }
+        for s in c["scores"].as_array().unwrap() {
+            let got = t.score(&six(&s["z"]));
+            close(
+                got.t,
+                s["t"].as_f64().unwrap(),
+                1e-8,
+                &format!("{label} score"),
+            );
+            assert_eq!(
+                t.directions[got.direction].class,
+                s["class"].as_str().unwrap()
+            );
+        }
+    }
+}
+
+/// The directional test detects small faults along the trained directions that SPE and
+/// T² let pass, says so in `reason`, and never takes an alarm away; on healthy operations
+/// it adds at most one alarm in 60.
+#[test]
+fn the_directional_test_catches_small_trained_faults_the_pca_misses() {
+    let m = model();
+    assert!(m.directional().is_some());
+    let mut value: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+    value.as_object_mut().unwrap().remove("directional");
+    let off = DoorModel::from_json(&value.to_string()).unwrap();
+    let mut s = Scratch::new();
+    let faults = simulate_at(60, &[("roller", 1.0), ("nut", 1.0)], [0.03, 0.12], 505);
+    let (mut on_faults, mut off_faults) = (0, 0);
+    for op in &faults {
+        let (a, b) = (m.diagnose_with(op, &mut s), off.diagnose_with(op, &mut s));
+        on_faults += usize::from(a.verdict == Verdict::Fault);
+        off_faults += usize::from(b.verdict == Verdict::Fault);
+        if b.verdict == Verdict::Fault {
+            assert_eq!(a.verdict, Verdict::Fault, "{}", op.operation_id);
+        } else if a.verdict == Verdict::Fault {
+            let r = a.reason.as_deref().unwrap_or("");
+            assert!(r.contains("directional test along"), "{r}");
+            assert!(a.spe.unwrap() <= a.limits.spe && a.t2.unwrap() <= a.limits.t2);
+        }
+    }
+    assert!(
+        on_faults > off_faults,
+        "detected with the test {on_faults}, without {off_faults} of {}",
+        faults.len()
+    );
+    let healthy = simulate_at(60, &[("normal", 1.0)], [0.5, 1.0], 606);
+    let extra = healthy
+        .iter()
+        .filter(|op| {
+            m.diagnose_with(op, &mut s).verdict == Verdict::Fault
+                && off.diagnose_with(op, &mut s).verdict != Verdict::Fault
+        })
+        .count();
+    assert!(
+        extra <= 1,
+        "{extra} healthy operations alarmed by the test alone"
+    );
 }

@@ -277,6 +277,19 @@ pub(crate) fn print_model_summary(model: &DoorModel, out: &std::path::Path) {
         lim.t2,
         lim.phi
     );
+    if let Some(t) = model.directional() {
+        println!(
+            "  directional test along {}: α = {}, limit {:.3} (× {:.2}, leave-one-out)",
+            t.directions
+                .iter()
+                .map(|d| d.class.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            t.alpha,
+            t.limit,
+            t.scale
+        );
+    }
     println!(
         "  classes: {}; identification methods: {} (diagnoses use `{}`)",
         model.classes().join(", "),

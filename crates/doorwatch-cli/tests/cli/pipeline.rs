@@ -234,7 +234,7 @@ fn bad_models_and_options_give_clear_errors() {
     let v9 = dir.join("v9.json");
     std::fs::write(
         &v9,
-        text.replacen("\"format_version\": 4", "\"format_version\": 9", 1),
+        text.replacen("\"format_version\": 5", "\"format_version\": 9", 1),
     )
     .unwrap();
     doorwatch(["evaluate", &e.test(), "--model", &v9.display().to_string()])

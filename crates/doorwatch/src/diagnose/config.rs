@@ -337,6 +337,7 @@ pub enum ReferenceMode {
 /// | `min_setting_size` | 5 | fewest healthy operations a setting needs for its own reference (fewer: pooled) |
 /// | `held_out_reference` | true | the PCA's training offsets from a reference without the operation itself |
 /// | `pca` | `cpv:0.9`, α = 0.999, `spe-or-t2`, `spe_cv` | stage 2 on the six offsets |
+/// | `directional_alpha` | 1e-4 | false-alarm rate of the directional test along the trained fault directions (0: off) |
 /// | `method` | `signature` | the method that fills `class` ([`Method`]) |
 /// | `classifier` | see [`ClassifierConfig`] | the `signature` method |
 /// | `signature` | 10 half-octave bands, 2–64 cycles/stroke | the residual order spectrum |
@@ -364,6 +365,11 @@ pub struct TrainConfig {
     /// defaults for the others (not [`PcaConfig::default`]'s α = 0.99).
     #[serde(deserialize_with = "pca_with_train_defaults")]
     pub pca: PcaConfig,
+    /// Family-wise false-alarm rate of the directional test beside the PCA
+    /// ([`super::directional`]): a one-sided matched test of the offsets along each trained
+    /// fault class's mean direction. Default 1e-4; 0 turns it off (models of format
+    /// version 4 and older were trained without it).
+    pub directional_alpha: f64,
     /// The method whose answer is the diagnosis' `class`. Default `signature`.
     pub method: Method,
     /// The `signature` classifier.
@@ -387,6 +393,7 @@ impl Default for TrainConfig {
                 rule: AlarmRule::SpeOrT2,
                 ..PcaConfig::default()
             },
+            directional_alpha: 1e-4,
             method: Method::Signature,
             classifier: ClassifierConfig::default(),
             signature: SignatureConfig::default(),
@@ -429,6 +436,17 @@ impl TrainConfig {
             .identifier
             .check()
             .map_err(|e| cfg_err("paper.identifier", e.to_string()))?;
+        if !(self.directional_alpha == 0.0
+            || (self.directional_alpha > 0.0 && self.directional_alpha < 0.5))
+        {
+            return Err(cfg_err(
+                "directional_alpha",
+                format!(
+                    "{} is not 0 (off) or a false-alarm rate in (0, 0.5)",
+                    self.directional_alpha
+                ),
+            ));
+        }
         if self.min_setting_size < 2 {
             return Err(cfg_err(
                 "min_setting_size",
@@ -508,6 +526,15 @@ mod tests {
                 Box::new(|c| c.paper.features.discrete_degree = 0),
             ),
             ("min_setting_size", Box::new(|c| c.min_setting_size = 1)),
+            ("directional_alpha", Box::new(|c| c.directional_alpha = 0.5)),
+            (
+                "directional_alpha",
+                Box::new(|c| c.directional_alpha = -1e-4),
+            ),
+            (
+                "directional_alpha",
+                Box::new(|c| c.directional_alpha = f64::NAN),
+            ),
         ];
         for (field, set) in cases {
             let mut c = TrainConfig::default();

@@ -58,6 +58,7 @@ pub mod calibration;
 mod centroid;
 pub mod classifier;
 mod config;
+pub mod directional;
 pub mod evaluate;
 mod model;
 mod reference;
@@ -76,6 +77,7 @@ pub use config::{
     ClassifierConfig, Method, PaperConfig, PaperStrokes, ReferenceMode, SignatureConfig,
     TrainConfig,
 };
+pub use directional::{DirectionalScore, DirectionalTest, FaultDirection};
 pub(crate) use model::Prepared;
 pub use model::{
     DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, NORMAL, OLDEST_FORMAT_VERSION, PaperModel,

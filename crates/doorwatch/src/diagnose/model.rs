@@ -5,6 +5,7 @@ use super::calibration::{FleetCalibration, TemperatureModel};
 use super::centroid::CentroidModel;
 use super::classifier::{ClassifierScratch, SignatureClassifier};
 use super::config::{Method, PaperStrokes, TrainConfig};
+use super::directional::DirectionalTest;
 use super::reference::{Lookup, Reference};
 use super::signature::{Signature, SignatureScratch};
 use super::{DiagnoseError, Diagnoser, Diagnosis, OperationParams, Verdict};
@@ -20,13 +21,15 @@ use std::path::Path;
 pub const FORMAT: &str = "doorwatch-door-model";
 /// The model-file version this build writes. Version 2 added the optional fleet
 /// calibration, version 3 the optional temperature model of the training set, version 4
-/// the held-out training settings `held_out_reference` and `pca.spe_cv` (on by default);
-/// files of versions 1 to 3 are read as they are, those two settings off as they were
-/// trained.
-pub const FORMAT_VERSION: u32 = 4;
+/// the held-out training settings `held_out_reference` and `pca.spe_cv` (on by default),
+/// version 5 the directional test (`directional_alpha`, `directional`); older files are
+/// read as they are, the settings they lack off as they were trained.
+pub const FORMAT_VERSION: u32 = 5;
 /// The first model-file version whose configuration has `held_out_reference` and
 /// `pca.spe_cv`.
 const HELD_OUT_VERSION: u64 = 4;
+/// The first model-file version with the directional test.
+const DIRECTIONAL_VERSION: u64 = 5;
 /// The oldest model-file version this build reads.
 pub const OLDEST_FORMAT_VERSION: u32 = 1;
 
@@ -100,6 +103,10 @@ pub(super) struct ModelFile {
     /// train` on healthy training operations with `ambient_c` (format version 3).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub(super) temperature: Option<TemperatureModel>,
+    /// The directional test beside the PCA (format version 5; absent when off or when
+    /// the training set had no fault class).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) directional: Option<DirectionalTest>,
 }
 
 /// The class one identification method gives a detected fault.
@@ -315,6 +322,19 @@ impl DoorModel {
                 ));
             }
         }
+        if let Some(t) = &file.directional {
+            t.check().map_err(bad)?;
+            if let Some(d) = t
+                .directions
+                .iter()
+                .find(|d| !file.classes.iter().skip(1).any(|c| *c == d.class))
+            {
+                return Err(bad(format!(
+                    "its directional test names `{}`, which is not a trained class",
+                    d.class
+                )));
+            }
+        }
         Ok(Self {
             file,
             estimator,
@@ -378,9 +398,7 @@ impl DoorModel {
             }
             None => return Err(bad("has no valid `format_version` field".into())),
         };
-        if version < HELD_OUT_VERSION {
-            older_settings_off(&mut value);
-        }
+        older_settings_off(&mut value, version);
         let file: ModelFile = serde_path_to_error::deserialize(value).map_err(|e| {
             bad(format!(
                 "field `{}`: {}",
@@ -463,6 +481,11 @@ impl DoorModel {
                 )
             })
             .collect()
+    }
+
+    /// The directional test beside the PCA, when the model has one.
+    pub fn directional(&self) -> Option<&DirectionalTest> {
+        self.file.directional.as_ref()
     }
 
     /// The training settings.
@@ -605,7 +628,10 @@ impl DoorModel {
 
     fn run(&self, op: &Operation, s: &mut Scratch, all: bool) -> (Diagnosis, Vec<MethodOutcome>) {
         match self.prepare(op, s) {
-            Ok(prep) => self.assess(op, &prep, &self.file.pca, None, s, all),
+            Ok(prep) => {
+                let directional = self.file.directional.as_ref();
+                self.assess(op, &prep, &self.file.pca, directional, None, s, all)
+            }
             Err(reason) => {
                 let mut d = self.blank(op);
                 d.reason = Some(reason);
@@ -614,14 +640,16 @@ impl DoorModel {
         }
     }
 
-    /// Stages 2 and 3 on prepared offsets: `pca` scores them; `forced` (when given)
-    /// replaces the detector's alarm decision (a door's commissioning test decides
-    /// instead); then identification of a fault.
+    /// Stages 2 and 3 on prepared offsets: `pca` scores them, and `directional` (when
+    /// given) raises an alarm the PCA does not; `forced` (when given) replaces both
+    /// (a door's commissioning test decides instead); then identification of a fault.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn assess(
         &self,
         op: &Operation,
         prep: &Prepared,
         pca: &PcaModel,
+        directional: Option<&DirectionalTest>,
         forced: Option<bool>,
         s: &mut Scratch,
         all: bool,
@@ -649,7 +677,19 @@ impl DoorModel {
             .zip(s.contrib.basis_rbc().iter().copied())
             .collect();
         d.top_contributor = vars.get(s.contrib.top).cloned();
-        if !forced.unwrap_or(stats.fault) {
+        let mut fault = stats.fault;
+        if !fault && let Some(t) = directional {
+            let s = t.score(&prep.offsets);
+            if s.t > t.limit {
+                fault = true;
+                let r = t.remark(s);
+                d.reason = Some(match d.reason.take() {
+                    Some(prev) => format!("{prev}; {r}"),
+                    None => r,
+                });
+            }
+        }
+        if !forced.unwrap_or(fault) {
             d.verdict = Verdict::Healthy;
             d.class = NORMAL.into();
             return (d, Vec::new());
@@ -781,10 +821,19 @@ impl Diagnoser for DoorModel {
 }
 
 /// A model file older than [`HELD_OUT_VERSION`] was trained without the held-out
-/// settings: they are set off (today's defaults are on), so that what the model's
-/// configuration refits later (a fleet calibration) is fitted as it was.
-fn older_settings_off(value: &mut serde_json::Value) {
-    if let Some(config) = value.get_mut("config").and_then(|c| c.as_object_mut()) {
+/// settings, one older than [`DIRECTIONAL_VERSION`] without the directional test: they
+/// are set off (today's defaults are on), so that the model diagnoses as it did and what
+/// its configuration refits later (a fleet calibration) is fitted as it was.
+fn older_settings_off(value: &mut serde_json::Value, version: u64) {
+    let Some(config) = value.get_mut("config").and_then(|c| c.as_object_mut()) else {
+        return;
+    };
+    if version < DIRECTIONAL_VERSION {
+        config
+            .entry("directional_alpha")
+            .or_insert(serde_json::Value::from(0.0));
+    }
+    if version < HELD_OUT_VERSION {
         config
             .entry("held_out_reference")
             .or_insert(serde_json::Value::Bool(false));

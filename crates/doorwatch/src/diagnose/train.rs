@@ -7,6 +7,7 @@ use super::calibration::{
 use super::centroid::CentroidModel;
 use super::classifier::{Row, SignatureClassifier};
 use super::config::{PaperStrokes, TrainConfig};
+use super::directional::DirectionalTest;
 use super::model::{
     DoorModel, FORMAT, FORMAT_VERSION, ModelFile, NORMAL, PaperModel, Scratch, SkippedOperation,
     TrainingSummary, estimate_checked, features_into, paper_features, raw_bands,
@@ -121,6 +122,8 @@ impl TrainConfig {
             &classes,
             &mut summary,
         )?;
+        let directional =
+            fit_directional(&tools.config, pca_rows, &prepared, &classes, &mut summary);
         let centroid = fit_centroid(&tools.config, &hoff, &prepared, &trained, &classes)?;
         let paper = fit_paper(&tools, &items, &prepared, &trained, &classes, &mut summary)?;
         let file = ModelFile {
@@ -137,6 +140,7 @@ impl TrainConfig {
             training: summary,
             calibration: None,
             temperature,
+            directional,
         };
         DoorModel::from_file(file, None)
     }
@@ -380,6 +384,40 @@ fn trained_classes(config: &TrainConfig, summary: &mut TrainingSummary) -> Vec<S
         }
     }
     classes
+}
+
+/// Stage 4c: the directional test along each trained fault class's mean offsets, on the
+/// PCA's healthy rows ([`DirectionalTest`]). Off at `directional_alpha = 0` and without
+/// fault classes; a training set that cannot give one gets a note saying why.
+fn fit_directional(
+    config: &TrainConfig,
+    healthy: &[[f64; 6]],
+    prepared: &[Prepared],
+    classes: &[String],
+    summary: &mut TrainingSummary,
+) -> Option<DirectionalTest> {
+    if config.directional_alpha == 0.0 || classes.len() < 2 {
+        return None;
+    }
+    let directions: Vec<(String, [f64; 6])> = classes
+        .iter()
+        .skip(1)
+        .map(|c| {
+            let rows: Vec<&[f64; 6]> = prepared.iter().filter(|p| p.1 == c).map(|p| &p.3).collect();
+            let n = rows.len().max(1) as f64;
+            let mean = std::array::from_fn(|j| rows.iter().map(|r| r[j]).sum::<f64>() / n);
+            (c.clone(), mean)
+        })
+        .collect();
+    match DirectionalTest::fit(healthy, &directions, config.directional_alpha) {
+        Ok(t) => Some(t),
+        Err(e) => {
+            summary
+                .notes
+                .push(format!("{e}: not fitted (SPE and T² alone detect)"));
+            None
+        }
+    }
 }
 
 /// Stage 5a: the signature classifier (offsets and residual order spectrum).

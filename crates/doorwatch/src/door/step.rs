@@ -218,9 +218,9 @@ impl Fleet<'_> {
         let door_ok = d2_door.is_none_or(|d| d <= self.consistency_limit);
         prep.offsets = std::array::from_fn(|k| v[k].exp() - 1.0);
         let accept = fleet_ok && door_ok;
-        let (mut d, _) = self
-            .model
-            .assess(op, prep, self.model.pca(), Some(!accept), s, false);
+        let (mut d, _) =
+            self.model
+                .assess(op, prep, self.model.pca(), None, Some(!accept), s, false);
         let n = self.cfg.commissioning_ops;
         if accept {
             state.accepted.push(std::array::from_fn(|k| z[k]));
@@ -302,7 +302,7 @@ impl Fleet<'_> {
         let r = V6::from_column_slice(&r);
         let u = V6::from_fn(|k, _| (z[k] - r[k]).exp() - 1.0);
         prep.offsets = std::array::from_fn(|k| u[k]);
-        let (mut d, _) = self.model.assess(op, prep, self.pca, None, s, false);
+        let (mut d, _) = self.model.assess(op, prep, self.pca, None, None, s, false);
 
         // Health index along every trained fault direction, into the trend window.
         if state.window.len() != self.directions.len() {
