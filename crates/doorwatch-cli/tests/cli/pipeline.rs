@@ -60,6 +60,7 @@ fn experiment() -> &'static Experiment {
             .success()
             .stdout_has("classes: normal, roller, nut")
             .stdout_has("leave-one-out)")
+            .stdout_has("directional test along roller, nut: α = 0.0001")
             .stdout_has("wrote");
         e
     })
@@ -293,6 +294,7 @@ fn bad_models_and_options_give_clear_errors() {
         .stdout_has("[pca]")
         .stdout_has("held_out_reference = true")
         .stdout_has("spe_cv = true")
+        .stdout_has("directional_alpha = 0.0001")
         .stdout_has("[classifier]");
 }
 
