@@ -160,6 +160,11 @@ fn model_file_round_trips_and_refuses_other_versions() {
         .unwrap()
         .remove("directional")
         .expect("the test is in the file");
+    value["config"]["classifier"]
+        .as_object_mut()
+        .unwrap()
+        .remove("offset_inflation")
+        .expect("the offsets' factor is in the file");
     let v5 = DoorModel::from_json(&value.to_string()).expect("version 5 without the setting");
     assert_eq!(v5.config().directional_alpha, 1e-4);
     assert!(v5.directional().is_none());
@@ -167,6 +172,10 @@ fn model_file_round_trips_and_refuses_other_versions() {
     let v4 = DoorModel::from_json(&value.to_string()).expect("version 4");
     assert_eq!(v4.config().directional_alpha, 0.0);
     assert!(v4.directional().is_none());
+    // ... and one factor on the whole class scatter: the offsets take the bands' one.
+    let c = &v4.config().classifier;
+    assert_eq!(c.offset_inflation, c.class_inflation);
+    assert_eq!(v5.config().classifier.offset_inflation, 2.0);
     // A test naming a class the model does not have is refused.
     let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
     value["directional"]["directions"][0]["class"] = "lubrication".into();
@@ -433,14 +442,16 @@ fn classifier_fit_and_decisions_match_numpy() {
         .map(|(l, q, z)| (l.as_str(), Row { setting: *q, z }))
         .collect();
     let names: Vec<String> = (0..p).map(|k| format!("x{k}")).collect();
-    let model = SignatureClassifier::fit(
-        &ClassifierConfig::default(),
-        names,
-        &floats(&c["settings"]),
-        &healthy,
-        &faults,
-    )
-    .unwrap();
+    // make_golden.py's factors: 4 on the whole class scatter (all 5 features here
+    // count as offsets; the two blocks' factors are unit-tested in classifier.rs).
+    let config = ClassifierConfig {
+        class_inflation: 4.0,
+        offset_inflation: 4.0,
+        ..ClassifierConfig::default()
+    };
+    let model =
+        SignatureClassifier::fit(&config, names, &floats(&c["settings"]), &healthy, &faults)
+            .unwrap();
     // The fitted tables.
     let fitted = serde_json::to_value(&model).unwrap();
     let cmp = |a: &serde_json::Value, b: &serde_json::Value, what: &str| {

@@ -17,8 +17,10 @@
 //! - **Fault class** `f`: `z = μ_q + a m_f + e`, `e ~ N(0, S_q + a² C_f)`, `a > 0`.
 //!   `m_f` is the class's mean direction, scaled so that its training operations have
 //!   mean magnitude 1; `C_f` the scatter of the class per unit magnitude (deviations of
-//!   `(z − μ_q)/a` from `m_f`, covariance shrunk towards its diagonal, times
-//!   `class_inflation` for what few labelled operations do not show). Because the
+//!   `(z − μ_q)/a` from `m_f`, covariance shrunk towards its diagonal, times a margin
+//!   for what few labelled operations do not show: `offset_inflation` on the block of
+//!   the six offsets, `class_inflation` on the bands' block, `√(k_i k_j)` between).
+//!   Because the
 //!   scatter scales with `a`, an incipient fault (small `a`) must lie close to the ray,
 //!   a severe one may scatter more — a class trained at 50–100 % severity recognises
 //!   faults at 15 %.
@@ -528,7 +530,21 @@ impl SignatureClassifier {
             } else {
                 config.class_inflation
             };
-            let scatter: Vec<f64> = c.iter().map(|v| inflation * v).collect();
+            // Per-feature factors: the offsets' block may have its own.
+            let factor: Vec<f64> = (0..p)
+                .map(|j| {
+                    if config.offsets && j < 6 {
+                        config.offset_inflation
+                    } else {
+                        inflation
+                    }
+                })
+                .collect();
+            let scatter: Vec<f64> = c
+                .iter()
+                .enumerate()
+                .map(|(ij, v)| (factor[ij / p] * factor[ij % p]).sqrt() * v)
+                .collect();
             let mut sorted = a.clone();
             sorted.sort_by(f64::total_cmp);
             classes.push(ClassModel {
@@ -677,6 +693,60 @@ pub(super) mod tests {
             .collect();
         let names = (0..4).map(|k| format!("x{k}")).collect();
         SignatureClassifier::fit(config, names, &[], &hr, &fr).unwrap()
+    }
+
+    /// The offsets' block of a class scatter takes `offset_inflation`, the bands' block
+    /// `class_inflation`, the cross terms the geometric mean.
+    #[test]
+    fn the_offsets_and_the_bands_have_their_own_scatter_factors() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut g = |s: f64| -> f64 {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            s * z
+        };
+        let p = 9;
+        let h: Vec<Vec<f64>> = (0..60).map(|_| (0..p).map(|_| g(0.01)).collect()).collect();
+        let f: Vec<(String, Vec<f64>)> = (0..12)
+            .map(|i| {
+                let s = 0.5 + 0.04 * i as f64;
+                (
+                    "a".to_string(),
+                    (0..p)
+                        .map(|j| s * 0.1 * (1 + j % 3) as f64 + g(0.01))
+                        .collect(),
+                )
+            })
+            .collect();
+        let fit = |class_inflation: f64, offset_inflation: f64| {
+            let config = ClassifierConfig {
+                class_inflation,
+                offset_inflation,
+                ..ClassifierConfig::default()
+            };
+            let hr: Vec<Row<'_>> = h.iter().map(|z| Row { setting: None, z }).collect();
+            let fr: Vec<(&str, Row<'_>)> = f
+                .iter()
+                .map(|(l, z)| (l.as_str(), Row { setting: None, z }))
+                .collect();
+            let names = (0..p).map(|k| format!("x{k}")).collect();
+            SignatureClassifier::fit(&config, names, &[], &hr, &fr).unwrap()
+        };
+        let (one, two) = (fit(1.0, 1.0), fit(8.0, 2.0));
+        let (c1, c2) = (&one.classes()[0].scatter, &two.classes()[0].scatter);
+        for i in 0..p {
+            for j in 0..p {
+                let want = match (i < 6, j < 6) {
+                    (true, true) => 2.0,
+                    (false, false) => 8.0,
+                    _ => 4.0,
+                };
+                let (a, b) = (c1[i * p + j], c2[i * p + j]);
+                assert!(
+                    (b - want * a).abs() <= 1e-12 * b.abs().max(1e-300),
+                    "({i}, {j})"
+                );
+            }
+        }
     }
 
     #[test]

@@ -220,10 +220,19 @@ pub struct ClassifierConfig {
     /// Shrinkage of each class's scatter covariance towards its diagonal, in [0, 1].
     /// Default 0.5.
     pub class_shrinkage: f64,
-    /// Factor on the class scatter covariance (a margin for the variability the few
-    /// labelled operations do not show: 4 doubles its standard deviations). Default 4.
-    /// With `loo_inflation`, the largest factor a class may get.
+    /// Factor on the class scatter covariance of the residual band features (a margin
+    /// for the variability the few labelled operations do not show: 4 doubles its
+    /// standard deviations). Default 8. With `loo_inflation`, the largest factor a class
+    /// may get.
     pub class_inflation: f64,
+    /// Factor on the class scatter of the six offsets (the cross terms with the bands
+    /// take the geometric mean of the two factors). Default 2. The offsets are six
+    /// precisely estimated numbers whose class scatter the labelled operations show
+    /// well; the bands' scatter at 50–100 % severity says little about their scatter at
+    /// other severities and encoders (measured on 2 × 20 physics variants,
+    /// docs/generalise.md). Models of format version 4 and older used `class_inflation`
+    /// for both.
+    pub offset_inflation: f64,
     /// Calibrate each class's factor by leave-one-out instead of using `class_inflation`
     /// for all: the smallest factor in `[1, class_inflation]` at which every labelled
     /// operation of the class, held out of the class's fit, passes the rejection test,
@@ -247,7 +256,8 @@ impl Default for ClassifierConfig {
             healthy_shrinkage: 0.2,
             setting_pseudo_count: 10.0,
             class_shrinkage: 0.5,
-            class_inflation: 4.0,
+            class_inflation: 8.0,
+            offset_inflation: 2.0,
             loo_inflation: false,
             loo_margin: 1.5,
             reject_confidence: 0.999,
@@ -287,6 +297,12 @@ impl ClassifierConfig {
             return Err(cfg_err(
                 "classifier.class_inflation",
                 format!("{} must be a positive number", self.class_inflation),
+            ));
+        }
+        if !(self.offset_inflation.is_finite() && self.offset_inflation > 0.0) {
+            return Err(cfg_err(
+                "classifier.offset_inflation",
+                format!("{} must be a positive number", self.offset_inflation),
             ));
         }
         if !(self.loo_margin.is_finite() && self.loo_margin >= 1.0) {
@@ -510,6 +526,10 @@ mod tests {
             (
                 "classifier.class_inflation",
                 Box::new(|c| c.classifier.class_inflation = 0.0),
+            ),
+            (
+                "classifier.offset_inflation",
+                Box::new(|c| c.classifier.offset_inflation = f64::NAN),
             ),
             (
                 "classifier.reject_confidence",

@@ -22,8 +22,10 @@ pub const FORMAT: &str = "doorwatch-door-model";
 /// The model-file version this build writes. Version 2 added the optional fleet
 /// calibration, version 3 the optional temperature model of the training set, version 4
 /// the held-out training settings `held_out_reference` and `pca.spe_cv` (on by default),
-/// version 5 the directional test (`directional_alpha`, `directional`); older files are
-/// read as they are, the settings they lack off as they were trained.
+/// version 5 the directional test (`directional_alpha`, `directional`) and the offsets'
+/// own class-scatter factor (`classifier.offset_inflation`); older files are read as
+/// they are, the settings they lack as they were trained (off; the offsets' factor the
+/// bands' one).
 pub const FORMAT_VERSION: u32 = 5;
 /// The first model-file version whose configuration has `held_out_reference` and
 /// `pca.spe_cv`.
@@ -832,6 +834,14 @@ fn older_settings_off(value: &mut serde_json::Value, version: u64) {
         config
             .entry("directional_alpha")
             .or_insert(serde_json::Value::from(0.0));
+        // One factor on the whole class scatter then: the offsets took the bands' one.
+        if let Some(c) = config.get_mut("classifier").and_then(|c| c.as_object_mut()) {
+            let k = c
+                .get("class_inflation")
+                .cloned()
+                .unwrap_or(serde_json::Value::from(4.0));
+            c.entry("offset_inflation").or_insert(k);
+        }
     }
     if version < HELD_OUT_VERSION {
         config
