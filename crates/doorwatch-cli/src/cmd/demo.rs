@@ -76,7 +76,7 @@ fn prepare(out: &Path) -> anyhow::Result<()> {
                 out.display()
             );
         }
-        for sub in ["train", "test", "unknown", "report"] {
+        for sub in ["train", "test", "unknown", "fleet", "report"] {
             let p = out.join(sub);
             if p.exists() {
                 std::fs::remove_dir_all(&p)

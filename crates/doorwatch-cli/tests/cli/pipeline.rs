@@ -377,6 +377,12 @@ fn demo_quick_runs_end_to_end() {
         rates[0] <= 2.0 && rates[1] >= 10.0 * rates[0].max(1.0),
         "{line}"
     );
+    // A second run into the same folder replaces the first one's content (every part,
+    // the fleet too) and prints the same tables.
+    let again = doorwatch(["demo", "--quick", "--out", &out.display().to_string()]).success();
+    again.stdout_has("Table 7").stdout_has("fleet figures");
+    let summary2 = std::fs::read_to_string(out.join("summary.txt")).expect("summary");
+    assert_eq!(summary2, summary);
     // A folder that is not a demo is never overwritten.
     let foreign = dir.join("foreign");
     std::fs::create_dir_all(&foreign).unwrap();
