@@ -32,7 +32,8 @@ def run_cli(*args) -> str:
 @pytest.fixture(scope="session")
 def data(tmp_path_factory):
     """train/ (60 labelled operations, seed 1), test/ (12 operations on 3 doors, seed 2),
-    bad/ (test/ with the first operation's opening stroke standing still: undetermined),
+    bad/ (test/ with the first operation's opening stroke standing still and not driven,
+    no current: undetermined; with its current it would be a stalled door, a fault),
     model.json (trained on train/)."""
     root = tmp_path_factory.mktemp("dw")
     run_cli("simulate", "--out", root / "train", "-n", 60, "--seed", 1)
@@ -43,6 +44,6 @@ def data(tmp_path_factory):
         first = next(r for r in csv.DictReader(f) if r["direction"] == "open")
     stroke = root / "bad" / first["file"]
     lines = stroke.read_text().splitlines()
-    still = [lines[0]] + [",".join(l.split(",")[:3] + ["0.5"]) for l in lines[1:]]
+    still = [lines[0]] + [",".join(l.split(",")[:1] + ["0"] + l.split(",")[2:3] + ["0.5"]) for l in lines[1:]]
     stroke.write_text("\n".join(still) + "\n")
     return root

@@ -232,14 +232,29 @@ fn a_stroke_that_cannot_be_estimated_is_undetermined_not_dropped() {
     let mut op = simulate(1, &[("normal", 1.0)], 505).remove(0);
     let a0 = op.strokes.open.angle_rad[0];
     op.strokes.open.angle_rad.iter_mut().for_each(|a| *a = a0);
+    // The angle frozen, the motor drawing its usual current: a stalled (jammed) door.
     let mut s = Scratch::new();
     let d = m.diagnose_with(&op, &mut s);
-    assert_eq!(d.verdict, Verdict::Undetermined);
+    assert_eq!(d.verdict, Verdict::Fault);
     assert_eq!(d.class, "unknown");
     assert_eq!(d.operation_id, op.operation_id);
     let r = d.reason.unwrap();
     assert!(
-        r.contains("open stroke") && r.contains("does not move"),
+        r.contains("open stroke stalled") && r.contains("does not move"),
+        "{r}"
+    );
+    // No motion and (almost) no drive current: nothing was commanded, nothing judged.
+    let kt = m.torque_constant();
+    let friction = m.reference_params(op.profile_s)[5] / kt;
+    for (k, i) in op.strokes.open.current_a.iter_mut().enumerate() {
+        *i = if k % 2 == 0 { 0.4 } else { -0.4 } * friction;
+    }
+    let d = m.diagnose_with(&op, &mut s);
+    assert_eq!(d.verdict, Verdict::Undetermined);
+    assert_eq!(d.class, "unknown");
+    let r = d.reason.unwrap();
+    assert!(
+        r.contains("open stroke") && r.contains("does not move") && !r.contains("stalled"),
         "{r}"
     );
     // A malformed operation (NaN current) is undetermined too, with its reason.

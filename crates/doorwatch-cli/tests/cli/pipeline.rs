@@ -161,7 +161,9 @@ fn an_unestimable_stroke_is_reported_undetermined_not_dropped() {
     let dir = TempDir::new("pipeline-bad");
     let bad = dir.join("test");
     copy_dir(std::path::Path::new(&e.test()), &bad);
-    // Freeze the angle of one opening stroke: the door "does not move".
+    // Freeze the angle of one opening stroke and take its current away: the door "does
+    // not move" and was not driven (with the current it would be a stalled door: a
+    // fault, tested in the library).
     let manifest = std::fs::read_to_string(bad.join("manifest.csv")).unwrap();
     let row = manifest
         .lines()
@@ -178,6 +180,7 @@ fn an_unestimable_stroke_is_reported_undetermined_not_dropped() {
             out.push_str(l);
         } else {
             let mut f: Vec<&str> = l.split(',').collect();
+            f[1] = "0";
             f[3] = "1.5";
             out.push_str(&f.join(","));
         }

@@ -43,7 +43,9 @@
 //! Estimate → offsets against the setting's reference → SPE, T², φ and contributions →
 //! `healthy` (class `normal`) when no alarm, else `fault` with the class of the chosen
 //! method (`unknown` when it cannot tell). A stroke that cannot be estimated gives
-//! `undetermined` with the reason; nothing is dropped. Healthy operations cost only the
+//! `undetermined` with the reason — unless it is stalled (no motion while the motor
+//! draws at least [`STALL_CURRENT`] × the healthy friction current): then `fault`,
+//! class `unknown`; nothing is dropped. Healthy operations cost only the
 //! estimation and the PCA score; the identification features are computed only after an
 //! alarm. The caller's [`Scratch`] makes the hot path allocation-free.
 //!
@@ -81,7 +83,7 @@ pub use directional::{DirectionalScore, DirectionalTest, FaultDirection};
 pub(crate) use model::Prepared;
 pub use model::{
     DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, NORMAL, OLDEST_FORMAT_VERSION, PaperModel,
-    Scratch, SkippedOperation, TrainingSummary,
+    STALL_CURRENT, Scratch, SkippedOperation, TrainingSummary,
 };
 pub use reference::{Lookup, Reference, SettingReference};
 pub use result::{Diagnoser, Diagnosis, Verdict};

@@ -39,6 +39,10 @@ pub const OLDEST_FORMAT_VERSION: u32 = 1;
 pub const NORMAL: &str = "normal";
 /// The class of a fault no method can name.
 const UNKNOWN: &str = "unknown";
+/// A stroke that does not move is stalled (a fault) when its mean absolute motor current
+/// is at least this multiple of the current the healthy Coulomb friction needs
+/// (`β_ref/Kt`); below it the drive was not pushing (a stroke not commanded).
+pub const STALL_CURRENT: f64 = 0.5;
 
 /// The paper's identification model: rough-set rules over discretized power-rate angle
 /// features of the fault-only training operations.
@@ -611,6 +615,54 @@ impl DoorModel {
         }
     }
 
+    /// The diagnosis of an operation that could not be estimated (`reason`): `fault`
+    /// (class `unknown`) when a stroke is **stalled** — the door does not move, or hardly
+    /// (no usable motion run), while the motor draws a mean current of at least
+    /// [`STALL_CURRENT`] × the current the healthy reference's Coulomb friction needs
+    /// (`β_ref/Kt`): a jammed door or drive, the worst fault there is; else
+    /// `undetermined` (no motion and no drive current: a stroke that was not commanded,
+    /// or a recording problem). Checked only on this path, so it costs nothing on
+    /// estimable operations.
+    pub(crate) fn not_estimated(
+        &self,
+        op: &Operation,
+        reason: String,
+        s: &mut Scratch,
+    ) -> Diagnosis {
+        let mut d = self.blank(op);
+        let kt = self.estimator.config().torque_constant;
+        let reference = self.reference_params(op.profile_s);
+        for (dir, beta) in [
+            (Direction::Close, reference[2]),
+            (Direction::Open, reference[5]),
+        ] {
+            let stroke = op.strokes.get(dir);
+            let no_motion = matches!(
+                self.estimator.estimate(stroke, &mut s.est),
+                Err(estimate::EstimateError::NoMotion { .. })
+                    | Err(estimate::EstimateError::TooShort { samples: 0, .. })
+            );
+            let n = stroke.current_a.len();
+            if !no_motion || n == 0 {
+                continue;
+            }
+            let mean_abs = stroke.current_a.iter().map(|i| i.abs()).sum::<f64>() / n as f64;
+            let friction = beta / kt;
+            if mean_abs.is_finite() && friction > 0.0 && mean_abs >= STALL_CURRENT * friction {
+                d.verdict = Verdict::Fault;
+                d.reason = Some(format!(
+                    "{dir} stroke stalled: the door does not move while the motor draws a mean \
+                     {mean_abs:.3} A ({:.1} × the {friction:.3} A the healthy friction needs): a \
+                     jammed door or drive ({reason})",
+                    mean_abs / friction
+                ));
+                return d;
+            }
+        }
+        d.reason = Some(reason);
+        d
+    }
+
     pub(crate) fn prepare(&self, op: &Operation, s: &mut Scratch) -> Result<Prepared, String> {
         let est = estimate_checked(&self.estimator, op, &mut s.est, false)?;
         let lookup = self.file.reference.lookup(op.profile_s);
@@ -634,11 +686,7 @@ impl DoorModel {
                 let directional = self.file.directional.as_ref();
                 self.assess(op, &prep, &self.file.pca, directional, None, s, all)
             }
-            Err(reason) => {
-                let mut d = self.blank(op);
-                d.reason = Some(reason);
-                (d, Vec::new())
-            }
+            Err(reason) => (self.not_estimated(op, reason, s), Vec::new()),
         }
     }
 

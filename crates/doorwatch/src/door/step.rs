@@ -167,8 +167,7 @@ impl Fleet<'_> {
         let mut prep = match est.0 {
             Ok(p) => p,
             Err(reason) => {
-                let mut d = self.model.blank(op);
-                d.reason = Some(reason);
+                let d = self.model.not_estimated(op, reason, scratch);
                 state.saw(obs.t);
                 return (d, report);
             }
