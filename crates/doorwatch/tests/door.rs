@@ -401,3 +401,25 @@ fn train_fits_the_temperature_law_of_its_training_set() {
     );
     assert_eq!(c.temperature(), Some(t));
 }
+
+/// The directional test on a door's own offsets (the static model's rate and fault
+/// directions against the within-door covariance) alarms a growing fault no later than
+/// the door's PCA alone and keeps the false alarms within 1 %.
+#[test]
+fn the_directional_test_on_a_door_alarms_no_later() {
+    let m = calibrated();
+    assert!(m.directional().is_some());
+    let mut value: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
+    value.as_object_mut().unwrap().remove("directional");
+    let off = DoorModel::from_json(&value.to_string()).unwrap();
+    assert!(off.directional().is_none() && off.calibration().is_some());
+    let (with, without) = (figures(&run(&m, &[])), figures(&run(&off, &[])));
+    assert!(with.false_alarm_rate() <= 0.01, "{with:?}");
+    let (a, b) = (&with.faulty_doors[0], &without.faulty_doors[0]);
+    let first = |d: &doorwatch::door::FaultyDoor| d.first_alarm.unwrap_or(f64::INFINITY);
+    assert!(first(a) <= first(b), "with {a:?}, without {b:?}");
+    assert!(
+        a.first_three.unwrap_or(f64::INFINITY) <= b.first_three.unwrap_or(f64::INFINITY),
+        "with {a:?}, without {b:?}"
+    );
+}

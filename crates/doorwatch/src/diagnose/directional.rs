@@ -27,8 +27,11 @@
 //! `d = x_i − μ`). The golden values come from numpy refitting on every `n − 1` rows
 //! (`tests/fixtures/diagnose/make_directional.py`).
 //!
-//! The test is the static model's (the training set's healthy scatter); a door's own
-//! detector in a history ([`crate::door`]) uses its calibrated PCA alone.
+//! The fitted test is the static model's (the training set's healthy scatter). A door's
+//! own detector in a history ([`crate::door`]) runs the same rate and directions on the
+//! door's own offsets against the fleet calibration's within-door covariance `W`
+//! ([`DirectionalTest::from_filters`]: `w = W⁻¹d/√(dᵀW⁻¹d)`, limit widened by
+//! `√(1 + 1/n)` for a reference that is the mean of `n` commissioning operations).
 
 use super::DiagnoseError;
 use nalgebra::{Matrix6, Vector6};
@@ -166,6 +169,35 @@ impl DirectionalTest {
             limit: scale * z,
             n_train: n,
         })
+    }
+
+    /// A test from given filters (`w_c` per class, against `mean`), at family-wise rate
+    /// `alpha`, its limit `scale · Φ⁻¹(1 − α/k)`: for a covariance known from elsewhere
+    /// (a fleet calibration's within-door one, [`crate::door`]).
+    pub fn from_filters(
+        alpha: f64,
+        mean: [f64; 6],
+        directions: Vec<FaultDirection>,
+        scale: f64,
+        n_train: usize,
+    ) -> Result<Self, DiagnoseError> {
+        if !(alpha > 0.0 && alpha < 0.5) {
+            return Err(fit_err(format!("α = {alpha} is not in (0, 0.5)")));
+        }
+        if directions.is_empty() || !(scale.is_finite() && scale >= 1.0) {
+            return Err(fit_err("no direction, or a scale below 1"));
+        }
+        let z = normal_upper_quantile(alpha / directions.len() as f64)?;
+        let t = Self {
+            alpha,
+            mean,
+            directions,
+            scale,
+            limit: scale * z,
+            n_train,
+        };
+        t.check().map_err(fit_err)?;
+        Ok(t)
     }
 
     /// Checks a test read from a model file.

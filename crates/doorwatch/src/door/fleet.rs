@@ -6,7 +6,7 @@ use super::{DoorError, HistoryConfig};
 use crate::detect::PcaModel;
 use crate::detect::limits::chi2_quantile;
 use crate::diagnose::calibration::between_quantile;
-use crate::diagnose::{DoorModel, TemperatureModel};
+use crate::diagnose::{DirectionalTest, DoorModel, FaultDirection, TemperatureModel};
 use nalgebra::{SMatrix, SVector};
 
 pub(crate) type M6 = SMatrix<f64, 6, 6>;
@@ -40,6 +40,9 @@ pub struct Fleet<'m> {
     pub(crate) within_inv: M6,
     pub(crate) consistency_limit: f64,
     pub(crate) pca: &'m PcaModel,
+    /// The directional test on a door's own offsets, against the within-door covariance
+    /// (when the model has a static one: its rate and fault directions).
+    pub(crate) directional: Option<DirectionalTest>,
     pub(crate) directions: Vec<HealthDirection>,
     pub(crate) calibrated: bool,
 }
@@ -119,8 +122,36 @@ impl<'m> Fleet<'m> {
                 });
             }
         }
+        // The static directional test's rate and directions, on a door's own offsets:
+        // `w = W⁻¹d/√(dᵀW⁻¹d)`; its limit widened by `√(1 + 1/n)` for the door's reference,
+        // the mean of its `n` commissioning operations.
+        let directional = model.directional().and_then(|t| {
+            let filters: Vec<FaultDirection> = t
+                .directions
+                .iter()
+                .filter_map(|f| {
+                    let h = directions.iter().find(|h| h.name == f.class)?;
+                    let w = h.proj / h.sigma;
+                    Some(FaultDirection {
+                        class: f.class.clone(),
+                        direction: f.direction,
+                        weights: std::array::from_fn(|k| w[k]),
+                    })
+                })
+                .collect();
+            let n = cfg.commissioning_ops as f64;
+            DirectionalTest::from_filters(
+                t.alpha,
+                [0.0; 6],
+                filters,
+                (1.0 + 1.0 / n).sqrt(),
+                cfg.commissioning_ops,
+            )
+            .ok()
+        });
         Ok(Fleet {
             model,
+            directional,
             temperature: model.temperature().cloned(),
             between_mean,
             accept_sd,

@@ -301,7 +301,15 @@ impl Fleet<'_> {
         let r = V6::from_column_slice(&r);
         let u = V6::from_fn(|k, _| (z[k] - r[k]).exp() - 1.0);
         prep.offsets = std::array::from_fn(|k| u[k]);
-        let (mut d, _) = self.model.assess(op, prep, self.pca, None, None, s, false);
+        let (mut d, _) = self.model.assess(
+            op,
+            prep,
+            self.pca,
+            self.directional.as_ref(),
+            None,
+            s,
+            false,
+        );
 
         // Health index along every trained fault direction, into the trend window.
         if state.window.len() != self.directions.len() {
