@@ -622,10 +622,7 @@ fn directional_test_matches_numpy_refits() {
 #[test]
 fn the_directional_test_catches_small_trained_faults_the_pca_misses() {
     let m = model();
-    assert!(m.directional().is_some());
-    let mut value: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
-    value.as_object_mut().unwrap().remove("directional");
-    let off = DoorModel::from_json(&value.to_string()).unwrap();
+    let off = crate::without_directional(m);
     let mut s = Scratch::new();
     let faults = simulate_at(60, &[("roller", 1.0), ("nut", 1.0)], [0.03, 0.12], 505);
     let (mut on_faults, mut off_faults) = (0, 0);

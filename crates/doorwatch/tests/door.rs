@@ -408,10 +408,7 @@ fn train_fits_the_temperature_law_of_its_training_set() {
 #[test]
 fn the_directional_test_on_a_door_alarms_no_later() {
     let m = calibrated();
-    assert!(m.directional().is_some());
-    let mut value: serde_json::Value = serde_json::from_str(&m.to_json()).unwrap();
-    value.as_object_mut().unwrap().remove("directional");
-    let off = DoorModel::from_json(&value.to_string()).unwrap();
+    let off = crate::without_directional(&m);
     assert!(off.directional().is_none() && off.calibration().is_some());
     let (with, without) = (figures(&run(&m, &[])), figures(&run(&off, &[])));
     assert!(with.false_alarm_rate() <= 0.01, "{with:?}");

@@ -48,7 +48,9 @@
 //!
 //! After commissioning, an operation's offsets are taken from the door's reference,
 //! `u = exp(z − r) − 1`, and scored by the calibration's within-door PCA (the model's
-//! PCA without a calibration); identification runs on `u`.
+//! PCA without a calibration) and, when the model has one, by the directional test
+//! along its fault directions against the within-door covariance
+//! ([`crate::diagnose::directional`]); identification runs on `u`.
 //!
 //! **Drift versus wear.** Healthy doors change slowly (seals, seasons when `ambient_c` is
 //! unknown). Only a `healthy` verdict moves the reference: `r ← r + clip(g (z − r),
