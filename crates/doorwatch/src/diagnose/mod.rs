@@ -80,7 +80,7 @@ pub use config::{
     TrainConfig,
 };
 pub use directional::{DirectionalScore, DirectionalTest, FaultDirection};
-pub(crate) use model::Prepared;
+pub(crate) use model::{Detector, Prepared};
 pub use model::{
     DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, NORMAL, OLDEST_FORMAT_VERSION, PaperModel,
     STALL_CURRENT, Scratch, SkippedOperation, TrainingSummary,

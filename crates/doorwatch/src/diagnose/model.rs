@@ -161,6 +161,14 @@ pub struct DoorModel {
 }
 
 /// The result of stage 1 and the offsets, for one operation.
+/// What decides an alarm in [`DoorModel::assess`]: a PCA model and, when given, the
+/// directional test beside it (the static model's, or a door's own in a history).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Detector<'a> {
+    pub(crate) pca: &'a PcaModel,
+    pub(crate) directional: Option<&'a DirectionalTest>,
+}
+
 #[derive(Clone)]
 pub(crate) struct Prepared {
     pub(crate) est: OperationEstimate,
@@ -683,27 +691,30 @@ impl DoorModel {
     fn run(&self, op: &Operation, s: &mut Scratch, all: bool) -> (Diagnosis, Vec<MethodOutcome>) {
         match self.prepare(op, s) {
             Ok(prep) => {
-                let directional = self.file.directional.as_ref();
-                self.assess(op, &prep, &self.file.pca, directional, None, s, all)
+                let detector = Detector {
+                    pca: &self.file.pca,
+                    directional: self.file.directional.as_ref(),
+                };
+                self.assess(op, &prep, detector, None, s, all)
             }
             Err(reason) => (self.not_estimated(op, reason, s), Vec::new()),
         }
     }
 
-    /// Stages 2 and 3 on prepared offsets: `pca` scores them, and `directional` (when
-    /// given) raises an alarm the PCA does not; `forced` (when given) replaces both
-    /// (a door's commissioning test decides instead); then identification of a fault.
-    #[allow(clippy::too_many_arguments)]
+    /// Stages 2 and 3 on prepared offsets: the detector's PCA scores them, and its
+    /// directional test (when given) raises an alarm the PCA does not; `forced` (when
+    /// given) replaces both (a door's commissioning test decides instead); then
+    /// identification of a fault.
     pub(crate) fn assess(
         &self,
         op: &Operation,
         prep: &Prepared,
-        pca: &PcaModel,
-        directional: Option<&DirectionalTest>,
+        detector: Detector<'_>,
         forced: Option<bool>,
         s: &mut Scratch,
         all: bool,
     ) -> (Diagnosis, Vec<MethodOutcome>) {
+        let Detector { pca, directional } = detector;
         let mut d = self.blank(op);
         d.limits = pca.limits();
         d.params = Some(prep.est.params());

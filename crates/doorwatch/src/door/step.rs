@@ -5,7 +5,7 @@ use super::fleet::{Fleet, M6, V6};
 use super::state::{DoorReport, DoorState, Phase};
 use super::trend::{hinge_fit, prognosis_over_onsets};
 use crate::dataset::Operation;
-use crate::diagnose::{Diagnosis, DoorModel, Scratch, Verdict};
+use crate::diagnose::{Detector, Diagnosis, DoorModel, Scratch, Verdict};
 
 /// When and in what conditions an operation happened (from the operation, or from the
 /// service's receive time).
@@ -217,9 +217,13 @@ impl Fleet<'_> {
         let door_ok = d2_door.is_none_or(|d| d <= self.consistency_limit);
         prep.offsets = std::array::from_fn(|k| v[k].exp() - 1.0);
         let accept = fleet_ok && door_ok;
-        let (mut d, _) =
-            self.model
-                .assess(op, prep, self.model.pca(), None, Some(!accept), s, false);
+        let detector = Detector {
+            pca: self.model.pca(),
+            directional: None,
+        };
+        let (mut d, _) = self
+            .model
+            .assess(op, prep, detector, Some(!accept), s, false);
         let n = self.cfg.commissioning_ops;
         if accept {
             state.accepted.push(std::array::from_fn(|k| z[k]));
@@ -301,15 +305,11 @@ impl Fleet<'_> {
         let r = V6::from_column_slice(&r);
         let u = V6::from_fn(|k, _| (z[k] - r[k]).exp() - 1.0);
         prep.offsets = std::array::from_fn(|k| u[k]);
-        let (mut d, _) = self.model.assess(
-            op,
-            prep,
-            self.pca,
-            self.directional.as_ref(),
-            None,
-            s,
-            false,
-        );
+        let detector = Detector {
+            pca: self.pca,
+            directional: self.directional.as_ref(),
+        };
+        let (mut d, _) = self.model.assess(op, prep, detector, None, s, false);
 
         // Health index along every trained fault direction, into the trend window.
         if state.window.len() != self.directions.len() {
