@@ -63,6 +63,7 @@ mod config;
 pub mod directional;
 pub mod evaluate;
 mod model;
+mod model_file;
 mod reference;
 mod result;
 pub mod signature;
@@ -82,9 +83,10 @@ pub use config::{
 pub use directional::{DirectionalScore, DirectionalTest, FaultDirection};
 pub(crate) use model::{Detector, Prepared};
 pub use model::{
-    DoorModel, FORMAT, FORMAT_VERSION, MethodOutcome, NORMAL, OLDEST_FORMAT_VERSION, PaperModel,
-    STALL_CURRENT, Scratch, SkippedOperation, TrainingSummary,
+    DoorModel, MethodOutcome, NORMAL, PaperModel, STALL_CURRENT, Scratch, SkippedOperation,
+    TrainingSummary,
 };
+pub use model_file::{FORMAT, FORMAT_VERSION, OLDEST_FORMAT_VERSION};
 pub use reference::{Lookup, Reference, SettingReference};
 pub use result::{Diagnoser, Diagnosis, Verdict};
 

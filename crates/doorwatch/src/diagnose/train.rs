@@ -9,9 +9,10 @@ use super::classifier::{Row, SignatureClassifier};
 use super::config::{PaperStrokes, TrainConfig};
 use super::directional::DirectionalTest;
 use super::model::{
-    DoorModel, FORMAT, FORMAT_VERSION, ModelFile, NORMAL, PaperModel, Scratch, SkippedOperation,
-    TrainingSummary, estimate_checked, features_into, paper_features, raw_bands,
+    DoorModel, NORMAL, PaperModel, Scratch, SkippedOperation, TrainingSummary, estimate_checked,
+    features_into, paper_features, raw_bands,
 };
+use super::model_file::{FORMAT, FORMAT_VERSION, ModelFile};
 use super::reference::{HealthyRow, Lookup, Reference};
 use super::signature::Signature;
 use super::{DiagnoseError, OperationParams};
