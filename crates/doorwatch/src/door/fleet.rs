@@ -130,12 +130,13 @@ impl<'m> Fleet<'m> {
                 .directions
                 .iter()
                 .filter_map(|f| {
-                    let h = directions.iter().find(|h| h.name == f.class)?;
-                    let w = h.proj / h.sigma;
-                    Some(FaultDirection {
+                    let u = V6::from_column_slice(&f.direction);
+                    let wu = within_inv * u;
+                    let q = u.dot(&wu);
+                    (q.is_finite() && q > 0.0).then(|| FaultDirection {
                         class: f.class.clone(),
                         direction: f.direction,
-                        weights: std::array::from_fn(|k| w[k]),
+                        weights: std::array::from_fn(|k| wu[k] / q.sqrt()),
                     })
                 })
                 .collect();
