@@ -243,6 +243,39 @@ fn a_stroke_that_cannot_be_estimated_is_undetermined_not_dropped() {
         r.contains("open stroke stalled") && r.contains("does not move"),
         "{r}"
     );
+    // The closing stroke moved and is healthy: nothing to name the fault from.
+    assert!(
+        d.rules.len() == 1 && d.rules[0].contains("close stroke alone: it looks healthy"),
+        "{:?}",
+        d.rules
+    );
+    // A roller fault whose door jams closing: the opening stroke names it.
+    let rollers = simulate(4, &[("roller", 1.0)], 507);
+    for mut op in rollers {
+        let c0 = op.strokes.close.angle_rad[0];
+        op.strokes.close.angle_rad.iter_mut().for_each(|a| *a = c0);
+        let d = m.diagnose_with(&op, &mut s);
+        assert_eq!(d.verdict, Verdict::Fault);
+        assert_eq!(d.class, "roller", "{d:?}");
+        assert!(
+            d.reason
+                .as_deref()
+                .is_some_and(|r| r.contains("close stroke stalled"))
+        );
+        assert!(
+            d.rules[0].starts_with("open stroke alone: roller"),
+            "{:?}",
+            d.rules
+        );
+        // Evaluation (every method) gets the same answer from the signature method.
+        let (e, outcomes) = m.diagnose_all_with(&op, &mut s);
+        assert_eq!(e, d);
+        assert!(
+            outcomes
+                .iter()
+                .any(|o| o.method == Method::Signature && o.class == "roller")
+        );
+    }
     // No motion and (almost) no drive current: nothing was commanded, nothing judged.
     let kt = m.torque_constant();
     let friction = m.reference_params(op.profile_s)[5] / kt;
@@ -294,11 +327,35 @@ fn training_needs_healthy_operations() {
 // ---- golden values (tests/fixtures/diagnose/golden.json, make_golden.py) ----
 
 fn golden() -> serde_json::Value {
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/diagnose/golden.json"
+    fixture("golden.json")
+}
+
+/// A JSON file of tests/fixtures/diagnose/.
+fn fixture(name: &str) -> serde_json::Value {
+    let p = format!(
+        "{}/tests/fixtures/diagnose/{name}",
+        env!("CARGO_MANIFEST_DIR")
     );
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// The classifier's decision is the golden case's: best class, d², magnitude, every
+/// class's d² and score, and the answer.
+fn same_decision(d: &doorwatch::diagnose::ClassDecision, case: &serde_json::Value) {
+    assert_eq!(d.best as u64, case["best"].as_u64().unwrap(), "{case}");
+    close(d.d2, case["d2"].as_f64().unwrap(), 1e-8, "d2");
+    close(
+        d.magnitude,
+        case["magnitude"].as_f64().unwrap(),
+        1e-8,
+        "magnitude",
+    );
+    for (k, (d2, score)) in d.per_class.iter().enumerate() {
+        let want = |key: &str| case[key][k].as_f64().unwrap();
+        close(*d2, want("per_class_d2"), 1e-8, "per-class d2");
+        close(*score, want("per_class_score"), 1e-8, "score");
+    }
+    assert_eq!(d.unknown, case["unknown"].as_bool().unwrap(), "{case}");
 }
 
 fn floats(v: &serde_json::Value) -> Vec<f64> {
@@ -309,9 +366,10 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// `a` within `rel` of `b` (or within 1e-20 of it: a zero computed two ways).
 fn close(a: f64, b: f64, rel: f64, what: &str) {
     assert!(
-        (a - b).abs() <= rel * b.abs().max(1e-300),
+        (a - b).abs() <= rel * b.abs().max(1e-300) || (a - b).abs() <= 1e-20,
         "{what}: {a} vs golden {b} (rel {:e})",
         ((a - b) / b).abs()
     );
@@ -425,12 +483,10 @@ fn signature_bands_match_numpy() {
     }
 }
 
-#[test]
-fn classifier_fit_and_decisions_match_numpy() {
+/// make_golden.py's signature classifier, fitted by doorwatch on its data.
+fn golden_classifier(c: &serde_json::Value) -> doorwatch::diagnose::SignatureClassifier {
     use doorwatch::diagnose::SignatureClassifier;
     use doorwatch::diagnose::classifier::Row;
-    let g = golden();
-    let c = &g["classifier"];
     let p = c["p"].as_u64().unwrap() as usize;
     let setting = |v: &serde_json::Value| v.as_u64().map(|q| q as usize);
     let hz: Vec<(Option<usize>, Vec<f64>)> = c["healthy"]
@@ -464,9 +520,15 @@ fn classifier_fit_and_decisions_match_numpy() {
         offset_inflation: 4.0,
         ..ClassifierConfig::default()
     };
-    let model =
-        SignatureClassifier::fit(&config, names, &floats(&c["settings"]), &healthy, &faults)
-            .unwrap();
+    SignatureClassifier::fit(&config, names, &floats(&c["settings"]), &healthy, &faults).unwrap()
+}
+
+#[test]
+fn classifier_fit_and_decisions_match_numpy() {
+    let g = golden();
+    let c = &g["classifier"];
+    let setting = |v: &serde_json::Value| v.as_u64().map(|q| q as usize);
+    let model = golden_classifier(c);
     // The fitted tables.
     let fitted = serde_json::to_value(&model).unwrap();
     let cmp = |a: &serde_json::Value, b: &serde_json::Value, what: &str| {
@@ -503,29 +565,7 @@ fn classifier_fit_and_decisions_match_numpy() {
     for case in c["cases"].as_array().unwrap() {
         let z = floats(&case["z"]);
         let d = model.classify(&z, setting(&case["setting"])).unwrap();
-        assert_eq!(d.best as u64, case["best"].as_u64().unwrap(), "{case}");
-        close(d.d2, case["d2"].as_f64().unwrap(), 1e-8, "d2");
-        close(
-            d.magnitude,
-            case["magnitude"].as_f64().unwrap(),
-            1e-8,
-            "magnitude",
-        );
-        for (k, (d2, score)) in d.per_class.iter().enumerate() {
-            close(
-                *d2,
-                case["per_class_d2"][k].as_f64().unwrap(),
-                1e-8,
-                "per-class d2",
-            );
-            close(
-                *score,
-                case["per_class_score"][k].as_f64().unwrap(),
-                1e-8,
-                "score",
-            );
-        }
-        assert_eq!(d.unknown, case["unknown"].as_bool().unwrap(), "{case}");
+        same_decision(&d, case);
     }
     // The golden cases exercise both answers.
     let unknowns = c["cases"]
@@ -562,12 +602,7 @@ fn every_method_answers_for_evaluation() {
 #[test]
 fn directional_test_matches_numpy_refits() {
     use doorwatch::diagnose::DirectionalTest;
-    let p = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/fixtures/diagnose/directional.json"
-    );
-    let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let doc = fixture("directional.json");
     let six = |v: &serde_json::Value| -> [f64; 6] {
         let f = floats(v);
         std::array::from_fn(|j| f[j])
@@ -655,4 +690,54 @@ fn the_directional_test_catches_small_trained_faults_the_pca_misses() {
         extra <= 1,
         "{extra} healthy operations alarmed by the test alone"
     );
+}
+
+/// The classifier marginalised to subsets of its features (the class of a stalled
+/// operation from its moving stroke) against numpy on the kept rows and columns
+/// (`tests/fixtures/diagnose/make_marginal.py` → `marginal.json`: make_golden.py's
+/// classifier, 6 cases × 3 subsets), and with every feature kept, the full decision.
+#[test]
+fn marginal_classifier_matches_numpy_and_the_full_model() {
+    let g = golden();
+    let model = golden_classifier(&g["classifier"]);
+    let setting = |v: &serde_json::Value| v.as_u64().map(|q| q as usize);
+    let doc = fixture("marginal.json");
+    let mut unknown = 0;
+    for case in doc["cases"].as_array().unwrap() {
+        let keep: Vec<usize> = floats(&case["keep"]).iter().map(|&k| k as usize).collect();
+        let (d, healthy) = model
+            .classify_marginal(&floats(&case["z"]), &keep, setting(&case["setting"]))
+            .expect("a decision");
+        same_decision(&d, case);
+        close(
+            healthy,
+            case["d2_healthy"].as_f64().unwrap(),
+            1e-8,
+            "healthy d2",
+        );
+        close(
+            model.marginal_threshold(keep.len()).unwrap(),
+            case["threshold"].as_f64().unwrap(),
+            1e-9,
+            "threshold",
+        );
+        unknown += usize::from(d.unknown);
+    }
+    assert!(unknown >= 1 && unknown < doc["cases"].as_array().unwrap().len());
+    // Every feature kept: the full model's decision.
+    for case in g["classifier"]["cases"].as_array().unwrap() {
+        let z = floats(&case["z"]);
+        let q = setting(&case["setting"]);
+        let all: Vec<usize> = (0..z.len()).collect();
+        let (m, _) = model.classify_marginal(&z, &all, q).unwrap();
+        let f = model.classify(&z, q).unwrap();
+        assert_eq!((m.best, m.unknown), (f.best, f.unknown));
+        close(m.d2, f.d2, 1e-9, "d2");
+        close(m.magnitude, f.magnitude, 1e-9, "magnitude");
+    }
+    // Bad subsets: none, out of range, or not matched by the values.
+    let z = [0.1, 0.2];
+    assert!(model.classify_marginal(&z, &[], None).is_none());
+    assert!(model.classify_marginal(&z, &[0, 9], None).is_none());
+    assert!(model.classify_marginal(&z, &[0], None).is_none());
 }

@@ -643,6 +643,9 @@ impl SignatureClassifier {
     }
 }
 
+#[path = "classifier_marginal.rs"]
+mod marginal;
+
 #[cfg(test)]
 #[path = "classifier_tests.rs"]
 pub(super) mod tests;

@@ -45,9 +45,12 @@
 //! method (`unknown` when it cannot tell). A stroke that cannot be estimated gives
 //! `undetermined` with the reason — unless it is stalled (no motion while the motor
 //! draws at least [`STALL_CURRENT`] × the healthy friction current): then `fault`,
-//! class `unknown`; nothing is dropped. Healthy operations cost only the
-//! estimation and the PCA score; the identification features are computed only after an
-//! alarm. The caller's [`Scratch`] makes the hot path allocation-free.
+//! its class from the other stroke when that one moved and is off the healthy spread
+//! (the `signature` model marginalised to that stroke's features,
+//! [`SignatureClassifier::classify_marginal`]), else `unknown`; nothing is dropped.
+//! Healthy operations cost only the estimation and the PCA score; the identification
+//! features are computed only after an alarm. The caller's [`Scratch`] makes the hot
+//! path allocation-free.
 //!
 //! # Model file
 //!

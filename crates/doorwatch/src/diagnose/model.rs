@@ -419,12 +419,17 @@ impl DoorModel {
     /// `undetermined` (no motion and no drive current: a stroke that was not commanded,
     /// or a recording problem). Checked only on this path, so it costs nothing on
     /// estimable operations.
+    ///
+    /// The class of a stalled operation comes from its other stroke, when that one moved
+    /// (see [`stalled_outcome`](Self::stalled_outcome)); `all` asks for it even when the
+    /// model's method is another (evaluation), as [`assess`](Self::assess) does.
     pub(crate) fn not_estimated(
         &self,
         op: &Operation,
         reason: String,
         s: &mut Scratch,
-    ) -> Diagnosis {
+        all: bool,
+    ) -> (Diagnosis, Vec<MethodOutcome>) {
         let mut d = self.blank(op);
         let kt = self.estimator.config().torque_constant;
         let reference = self.reference_params(op.profile_s);
@@ -452,11 +457,119 @@ impl DoorModel {
                      jammed door or drive ({reason})",
                     mean_abs / friction
                 ));
-                return d;
+                let primary = self.method();
+                let mut outcomes = Vec::new();
+                if (all || primary == Method::Signature)
+                    && let Some(o) = self.stalled_outcome(op, dir, s)
+                {
+                    if primary == Method::Signature {
+                        d.class = o.class.clone();
+                        d.rules = o.rules.clone();
+                    }
+                    outcomes.push(o);
+                }
+                return (d, outcomes);
             }
         }
         d.reason = Some(reason);
-        d
+        (d, Vec::new())
+    }
+
+    /// The `signature` method's answer for an operation whose `stalled` stroke did not
+    /// move, from the other stroke alone: its three offsets and its bands, classified by
+    /// the model marginalised to those features
+    /// ([`SignatureClassifier::classify_marginal`]). A door that jams in one direction
+    /// still shows its fault in the other: a roller's flat spot that stops the closing
+    /// leaf raises the opening stroke's friction and ripple. Only a moving stroke that is
+    /// itself off the healthy spread (its healthy `d²` over the same χ²(k) quantile) is
+    /// classified; one that looks healthy leaves the class `unknown` (the fault is in the
+    /// stalled direction only, and its nearest class would be a guess). `None` when the model has
+    /// no signature classifier, the other stroke cannot be estimated or identified, or
+    /// its bands cannot be computed.
+    fn stalled_outcome(
+        &self,
+        op: &Operation,
+        stalled: Direction,
+        s: &mut Scratch,
+    ) -> Option<MethodOutcome> {
+        let c = self.file.signature.as_ref()?;
+        let cfg = &self.file.config.classifier;
+        let moving = match stalled {
+            Direction::Close => Direction::Open,
+            Direction::Open => Direction::Close,
+        };
+        let stroke = op.strokes.get(moving);
+        let est = self.estimator.estimate(stroke, &mut s.est).ok()?;
+        if !est.diagnostics.identifiable {
+            return None;
+        }
+        let lookup = self.file.reference.lookup(op.profile_s);
+        let r = self.file.reference.params(lookup);
+        // Feature layout: [J_c α_c β_c J_o α_o β_o] then the close bands, the open bands.
+        let side = usize::from(moving == Direction::Open);
+        let mut keep = Vec::new();
+        s.features.clear();
+        if cfg.offsets {
+            let x = [est.params.j, est.params.alpha, est.params.beta];
+            for (t, v) in x.into_iter().enumerate() {
+                keep.push(3 * side + t);
+                s.features.push(v / r[3 * side + t] - 1.0);
+            }
+        }
+        if cfg.signature {
+            let nb = self.signature.len();
+            s.bands.clear();
+            s.bands.resize(nb, 0.0);
+            let kt = self.torque_constant();
+            self.signature
+                .compute_into(stroke, &est, kt, &mut s.sig, &mut s.bands)
+                .ok()?;
+            let first = if cfg.offsets { 6 } else { 0 };
+            for (k, a) in s.bands.iter().enumerate() {
+                let band = side * nb + k;
+                let d = a * a - self.file.reference.band_power(lookup, band);
+                keep.push(first + band);
+                s.features.push(d.signum() * d.abs().sqrt());
+            }
+        }
+        let q = self.file.reference.spread_index(lookup);
+        let (dec, d2_healthy) = c.classify_marginal(&s.features, &keep, q)?;
+        let name = &c.classes()[dec.best].name;
+        let thr = c.marginal_threshold(keep.len())?;
+        let k = keep.len();
+        let (class, rule) = if d2_healthy.is_nan() || d2_healthy <= thr {
+            (
+                UNKNOWN.to_string(),
+                format!(
+                    "{moving} stroke alone: it looks healthy (d² = {d2_healthy:.1} ≤ {thr:.1} from \
+                     the healthy spread): the stalled stroke's fault cannot be named from it"
+                ),
+            )
+        } else if dec.unknown {
+            (
+                UNKNOWN.to_string(),
+                format!(
+                    "{moving} stroke alone: nearest class {name}: d² = {:.1} > {thr:.1} (χ²({k}) \
+                     limit): no trained class explains it",
+                    dec.d2
+                ),
+            )
+        } else {
+            (
+                name.clone(),
+                format!(
+                    "{moving} stroke alone: {name}: d² = {:.1} ≤ {thr:.1} (χ²({k}) limit), \
+                     magnitude {:.2} of the training mean",
+                    dec.d2, dec.magnitude
+                ),
+            )
+        };
+        Some(MethodOutcome {
+            method: Method::Signature,
+            class,
+            rules: vec![rule],
+            remark: None,
+        })
     }
 
     pub(crate) fn prepare(&self, op: &Operation, s: &mut Scratch) -> Result<Prepared, String> {
@@ -485,7 +598,7 @@ impl DoorModel {
                 };
                 self.assess(op, &prep, detector, None, s, all)
             }
-            Err(reason) => (self.not_estimated(op, reason, s), Vec::new()),
+            Err(reason) => self.not_estimated(op, reason, s, all),
         }
     }
 

@@ -167,7 +167,7 @@ impl Fleet<'_> {
         let mut prep = match est.0 {
             Ok(p) => p,
             Err(reason) => {
-                let d = self.model.not_estimated(op, reason, scratch);
+                let (d, _) = self.model.not_estimated(op, reason, scratch, false);
                 state.saw(obs.t);
                 return (d, report);
             }
