@@ -420,3 +420,53 @@ fn the_directional_test_on_a_door_alarms_no_later() {
         "with {a:?}, without {b:?}"
     );
 }
+
+/// A stalled door in a history: the class comes from the moving stroke (against the
+/// door's own reference, as every monitored operation) — a healthy door (12 % off the
+/// fleet) keeps `unknown`; the roller door at full severity is named `roller`. (The
+/// fleet's reference gives the same answers on this history.)
+#[test]
+fn a_stalled_door_is_named_by_its_moving_stroke_against_its_own_reference() {
+    let m = calibrated();
+    let fleet = Fleet::new(&m, HistoryConfig::default()).expect("fleet");
+    let mut s = Scratch::new();
+    for door in history() {
+        let id = &door[0].0.door_id;
+        let mut h = DoorHistory::new(id, Vec::new());
+        let obs = |t: f64| Observation {
+            t: Some(t),
+            ambient_c: None,
+        };
+        for (op, _, t) in door.iter().take(75) {
+            h.step(&fleet, op, obs(*t), &mut s);
+        }
+        assert_eq!(h.state.phase, Phase::Monitoring, "{id}");
+        let (op, sev, t) = &door[75];
+        let mut op = op.clone();
+        let c0 = op.strokes.close.angle_rad[0];
+        op.strokes.close.angle_rad.iter_mut().for_each(|a| *a = c0);
+        let (d, _, _) = h.step(&fleet, &op, obs(*t), &mut s);
+        assert_eq!(d.verdict, Verdict::Fault, "{id}");
+        assert!(
+            d.reason
+                .as_deref()
+                .is_some_and(|r| r.contains("close stroke stalled"))
+        );
+        if *sev > 0.0 {
+            assert_eq!(d.class, "roller", "{id}: {:?}", d.rules);
+            assert!(
+                d.rules[0].starts_with("open stroke alone: roller"),
+                "{:?}",
+                d.rules
+            );
+        } else {
+            // Unknown: either it looks healthy or no class explains it.
+            assert_eq!(d.class, "unknown", "{id}: {:?}", d.rules);
+            assert!(
+                d.rules[0].starts_with("open stroke alone"),
+                "{id}: {:?}",
+                d.rules
+            );
+        }
+    }
+}

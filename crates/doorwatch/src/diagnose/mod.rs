@@ -84,7 +84,7 @@ pub use config::{
     TrainConfig,
 };
 pub use directional::{DirectionalScore, DirectionalTest, FaultDirection};
-pub(crate) use model::{Detector, Prepared};
+pub(crate) use model::{Detector, OffsetsFn, Prepared};
 pub use model::{
     DoorModel, MethodOutcome, NORMAL, PaperModel, STALL_CURRENT, Scratch, SkippedOperation,
     TrainingSummary,

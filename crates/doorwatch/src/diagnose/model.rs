@@ -21,6 +21,10 @@ use std::cell::RefCell;
 pub const NORMAL: &str = "normal";
 /// The class of a fault no method can name.
 const UNKNOWN: &str = "unknown";
+/// Maps an operation's six parameters to the offsets the classifier sees (a door with
+/// its own reference passes its own: see [`DoorModel::not_estimated`]).
+pub(crate) type OffsetsFn<'a> = dyn Fn(&[f64; 6]) -> [f64; 6] + 'a;
+
 /// A stroke that does not move is stalled (a fault) when its mean absolute motor current
 /// is at least this multiple of the current the healthy Coulomb friction needs
 /// (`β_ref/Kt`); below it the drive was not pushing (a stroke not commanded).
@@ -423,12 +427,15 @@ impl DoorModel {
     /// The class of a stalled operation comes from its other stroke, when that one moved
     /// (see [`stalled_outcome`](Self::stalled_outcome)); `all` asks for it even when the
     /// model's method is another (evaluation), as [`assess`](Self::assess) does.
+    /// `offsets` maps the six parameters to the offsets the classifier sees (`None`:
+    /// against the model's reference; a door with its own reference passes its own).
     pub(crate) fn not_estimated(
         &self,
         op: &Operation,
         reason: String,
         s: &mut Scratch,
         all: bool,
+        offsets: Option<&OffsetsFn<'_>>,
     ) -> (Diagnosis, Vec<MethodOutcome>) {
         let mut d = self.blank(op);
         let kt = self.estimator.config().torque_constant;
@@ -460,7 +467,7 @@ impl DoorModel {
                 let primary = self.method();
                 let mut outcomes = Vec::new();
                 if (all || primary == Method::Signature)
-                    && let Some(o) = self.stalled_outcome(op, dir, s)
+                    && let Some(o) = self.stalled_outcome(op, dir, s, offsets)
                 {
                     if primary == Method::Signature {
                         d.class = o.class.clone();
@@ -491,6 +498,7 @@ impl DoorModel {
         op: &Operation,
         stalled: Direction,
         s: &mut Scratch,
+        offsets: Option<&OffsetsFn<'_>>,
     ) -> Option<MethodOutcome> {
         let c = self.file.signature.as_ref()?;
         let cfg = &self.file.config.classifier;
@@ -504,17 +512,24 @@ impl DoorModel {
             return None;
         }
         let lookup = self.file.reference.lookup(op.profile_s);
-        let r = self.file.reference.params(lookup);
         // Feature layout: [J_c α_c β_c J_o α_o β_o] then the close bands, the open bands.
+        // The stalled stroke's three slots hold the reference (their offsets unused).
         let side = usize::from(moving == Direction::Open);
+        let mut params = self.file.reference.params(lookup);
+        params[3 * side..3 * side + 3].copy_from_slice(&[
+            est.params.j,
+            est.params.alpha,
+            est.params.beta,
+        ]);
+        let u = match offsets {
+            Some(f) => f(&params),
+            None => self.file.reference.offsets(lookup, &params),
+        };
         let mut keep = Vec::new();
         s.features.clear();
         if cfg.offsets {
-            let x = [est.params.j, est.params.alpha, est.params.beta];
-            for (t, v) in x.into_iter().enumerate() {
-                keep.push(3 * side + t);
-                s.features.push(v / r[3 * side + t] - 1.0);
-            }
+            keep.extend(3 * side..3 * side + 3);
+            s.features.extend_from_slice(&u[3 * side..3 * side + 3]);
         }
         if cfg.signature {
             let nb = self.signature.len();
@@ -598,7 +613,7 @@ impl DoorModel {
                 };
                 self.assess(op, &prep, detector, None, s, all)
             }
-            Err(reason) => self.not_estimated(op, reason, s, all),
+            Err(reason) => self.not_estimated(op, reason, s, all, None),
         }
     }
 

@@ -167,7 +167,18 @@ impl Fleet<'_> {
         let mut prep = match est.0 {
             Ok(p) => p,
             Err(reason) => {
-                let (d, _) = self.model.not_estimated(op, reason, scratch, false);
+                // A stalled door's class from its moving stroke, against the door's own
+                // reference once it has one (as every monitored operation).
+                let own = state.reference.map(|r| {
+                    move |p: &[f64; 6]| -> [f64; 6] {
+                        let z = self.log_ratios(p, op.profile_s, obs.ambient_c);
+                        std::array::from_fn(|k| (z[k] - r[k]).exp() - 1.0)
+                    }
+                });
+                let offsets = own.as_ref().map(|f| f as &crate::diagnose::OffsetsFn<'_>);
+                let (d, _) = self
+                    .model
+                    .not_estimated(op, reason, scratch, false, offsets);
                 state.saw(obs.t);
                 return (d, report);
             }
