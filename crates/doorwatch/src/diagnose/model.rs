@@ -211,11 +211,17 @@ pub(super) fn features_into(
             return false;
         };
         for (k, a) in b.iter().enumerate() {
-            let d = a * a - reference.band_power(lk, k);
-            out.push(d.signum() * d.abs().sqrt());
+            out.push(band_excess(*a, reference.band_power(lk, k)));
         }
     }
     true
+}
+
+/// The signature feature of band amplitude `a` against the healthy band power `p`:
+/// the signed root of the power excess, `sign(a² − p) √|a² − p|`.
+fn band_excess(a: f64, p: f64) -> f64 {
+    let d = a * a - p;
+    d.signum() * d.abs().sqrt()
 }
 
 /// The paper's power-rate angle features of the chosen strokes into `s.paper_row`.
@@ -542,9 +548,11 @@ impl DoorModel {
             let first = if cfg.offsets { 6 } else { 0 };
             for (k, a) in s.bands.iter().enumerate() {
                 let band = side * nb + k;
-                let d = a * a - self.file.reference.band_power(lookup, band);
                 keep.push(first + band);
-                s.features.push(d.signum() * d.abs().sqrt());
+                s.features.push(band_excess(
+                    *a,
+                    self.file.reference.band_power(lookup, band),
+                ));
             }
         }
         let q = self.file.reference.spread_index(lookup);
